@@ -1,0 +1,43 @@
+:- module(akb_affordance,
+          [ affordance/2           % ?ObjectOrPart, ?Affordance
+          ]).
+/** <module> What objects and parts afford
+
+An affordance holds when perception observed it (akb:affords, eq. 1) or when the knowledge of the
+category says so (kb/objects.ttl): in a Knife the Blade affords Cutting, a Mug as a whole is Pourable.
+Affordances may be named by IRI, local name or label: `grasp` denotes akb:Graspable.
+*/
+:- use_module(library(semweb/rdf11)).
+:- use_module(graph).
+:- use_module(objects).
+
+%!  affordance(?ObjectOrPart, ?Affordance) is nondet.
+%
+%   ObjectOrPart affords Affordance, observed in the scene or known for its category.
+affordance(XName, AName) :-
+    resolve(XName, X),
+    resolve_individual(AName, akb:'Affordance', A),
+    distinct(X-A, affords(X, A)).
+
+affords(X, A) :-
+    triple(X, akb:affords, A).
+affords(P, A) :-
+    part_prior(P, A).
+affords(O, A) :-
+    object_prior(O, A).
+
+% A part affords what its object's category grants parts of its class.
+part_prior(P, A) :-
+    has_part(O, P),
+    category(O, C),
+    subclass_of(C, Cat),
+    triple(Cat, akb:partAffordance, Node),
+    triple(Node, akb:partClass, PartClass),
+    instance_of(P, PartClass),
+    triple(Node, akb:affordance, A).
+
+% An object affords what its category affords as a whole.
+object_prior(O, A) :-
+    category(O, C),
+    subclass_of(C, Cat),
+    triple(Cat, akb:objectAffordance, A).

@@ -1,0 +1,89 @@
+:- module(akb_risk,
+          [ collision_risk/3,      % ?Source, ?Target, ?Risk
+            max_risk/3,            % +Object, -Target, -Risk
+            collision_free/2,      % ?ObjectOrPart, +Scene
+            collision_threshold/2, % +Object, -Threshold
+            gripped/1,             % ?Object
+            replan_needed/2        % ?Object, -Reason
+          ]).
+/** <module> Collision risk and the replan decision
+
+Perception and the execution monitor write collision-risk edges (akb:CollisionRisk nodes with
+akb:source, akb:target, akb:riskScore rho_ij of eq. 2 and akb:time). When one pair has several edges,
+the latest one counts. The monitor replans when the largest risk on the gripped object exceeds its
+threshold: akb:collisionThreshold on the object, else the parameter tau_coll.
+*/
+:- use_module(library(semweb/rdf11)).
+:- use_module(library(aggregate)).
+:- use_module(graph).
+:- use_module(objects).
+:- use_module(params).
+
+%!  collision_risk(?Source, ?Target, ?Risk) is nondet.
+%
+%   The current risk rho of the edge from Source (the gripped object) to Target is Risk (a float).
+collision_risk(SName, TName, Risk) :-
+    resolve(SName, S),
+    resolve(TName, T),
+    distinct(S-T, edge(S, T, _, _)),
+    latest_edge(S, T, Risk).
+
+edge(S, T, Risk, Time) :-
+    triple(E, rdf:type, akb:'CollisionRisk'),
+    triple(E, akb:source, S),
+    triple(E, akb:target, T),
+    triple(E, akb:riskScore, R), number_value(R, Risk),
+    (   triple(E, akb:time, Tm), number_value(Tm, Time) -> true ; Time = 0 ).
+
+latest_edge(S, T, Risk) :-
+    aggregate_all(max(Time, Risk0), edge(S, T, Risk0, Time), max(_, Risk)).
+
+%!  max_risk(+Object, -Target, -Risk) is semidet.
+%
+%   Risk is the largest current risk on an edge from Object, towards Target.
+max_risk(Name, Target, Risk) :-
+    resolve(Name, O),
+    aggregate_all(max(R, T), collision_risk(O, T, R), max(Risk, Target)).
+
+%!  collision_threshold(+Object, -Threshold) is det.
+%
+%   The risk above which Object must not move on: its own akb:collisionThreshold, else tau_coll.
+collision_threshold(Name, Threshold) :-
+    resolve(Name, O),
+    (   triple(O, akb:collisionThreshold, L), number_value(L, T0)
+    ->  Threshold = T0
+    ;   param(tau_coll, Threshold)
+    ).
+
+%!  collision_free(?ObjectOrPart, +Scene) is nondet.
+%
+%   No current risk edge from or to ObjectOrPart's object exceeds that object's threshold. Scene is
+%   `scene` for the active scope, or a scene id.
+collision_free(XName, Scene) :-
+    (   Scene == scene -> Goal = free(XName) ; Goal = in_scene(Scene, free(XName)) ),
+    call(Goal).
+
+free(XName) :-
+    resolve(XName, X),
+    (   var(X) -> ( object(X) ; has_part(_, X) ) ; true ),
+    whole(X, O),
+    collision_threshold(O, Threshold),
+    \+ ( ( collision_risk(O, _, R) ; collision_risk(_, O, R) ), R > Threshold ).
+
+%!  gripped(?Object) is nondet.
+%
+%   An agent (the gripper) akb:holds Object now.
+gripped(Name) :-
+    resolve(Name, O),
+    distinct(O, triple(_, akb:holds, O)).
+
+%!  replan_needed(?Object, -Reason) is nondet.
+%
+%   Object is gripped and the largest risk on it exceeds its threshold; Reason is
+%   risk(Target, Risk, Threshold).
+replan_needed(Name, risk(Target, Risk, Threshold)) :-
+    gripped(Name),
+    resolve(Name, O),
+    max_risk(O, Target, Risk),
+    collision_threshold(O, Threshold),
+    Risk > Threshold.

@@ -1,0 +1,47 @@
+:- use_module(fixture).
+
+fixture("akb:bottle0 a akb:Bottle .  akb:cup1 a akb:Cup .  akb:plate2 a akb:Plate ; akb:collisionThreshold 0.5e0 .
+         akb:gripper a akb:Gripper ; akb:holds akb:bottle0 .
+         akb:r1 a akb:CollisionRisk ; akb:source akb:bottle0 ; akb:target akb:cup1 ;
+                akb:riskScore 0.85e0 ; akb:time 1.0e0 .
+         akb:r2 a akb:CollisionRisk ; akb:source akb:bottle0 ; akb:target akb:plate2 ;
+                akb:riskScore 0.9e0 ; akb:time 1.0e0 .
+         akb:r3 a akb:CollisionRisk ; akb:source akb:bottle0 ; akb:target akb:plate2 ;
+                akb:riskScore 0.2e0 ; akb:time 2.0e0 .").
+
+:- begin_tests(risk, [ setup((fixture(T), load_fixture(t_risk, T))), cleanup(drop_fixture(t_risk)) ]).
+
+test(edge, [nondet, R =:= 0.85]) :-
+    in_scene(t_risk, collision_risk(bottle0, cup1, R)).
+test(latest_edge_counts, [nondet, R =:= 0.2]) :-
+    in_scene(t_risk, collision_risk(bottle0, plate2, R)).
+test(max_risk, [T, R] == ['https://w3id.org/affordkb#cup1', 0.85]) :-
+    in_scene(t_risk, max_risk(bottle0, T, R)).
+test(replan, [nondet, Reason == risk('https://w3id.org/affordkb#cup1', 0.85, 0.8)]) :-
+    in_scene(t_risk, replan_needed(bottle0, Reason)).
+test(replan_enumerates_gripped, [nondet, O == 'https://w3id.org/affordkb#bottle0']) :-
+    in_scene(t_risk, replan_needed(O, _)).
+test(not_gripped_no_replan, fail) :-
+    in_scene(t_risk, replan_needed(cup1, _)).
+test(cup_not_free, fail) :-
+    in_scene(t_risk, collision_free(cup1, scene)).
+test(plate_free_with_own_threshold) :-
+    in_scene(t_risk, collision_free(plate2, scene)).
+test(free_by_scene_id) :-
+    collision_free(plate2, t_risk).
+
+:- end_tests(risk).
+
+fixture_low("akb:bottle0 a akb:Bottle .  akb:cup1 a akb:Cup .  akb:gripper akb:holds akb:bottle0 .
+             akb:gripper a akb:Gripper .
+             akb:r1 a akb:CollisionRisk ; akb:source akb:bottle0 ; akb:target akb:cup1 ; akb:riskScore 0.3e0 .").
+
+:- begin_tests(risk_low, [ setup((fixture_low(T), load_fixture(t_risk_low, T))),
+                           cleanup(drop_fixture(t_risk_low)) ]).
+
+test(below_threshold_no_replan, fail) :-
+    in_scene(t_risk_low, replan_needed(_, _)).
+test(free) :-
+    in_scene(t_risk_low, collision_free(bottle0, scene)).
+
+:- end_tests(risk_low).

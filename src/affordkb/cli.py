@@ -1,0 +1,283 @@
+"""The `affordkb` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+from collections import Counter
+from pathlib import Path
+
+from affordkb import __version__, paths
+
+EXAMPLE_SCENE = "examples/kitchen.ttl"
+
+
+class CLIError(Exception):
+    """A user-facing error: printed without a traceback, exit status 2."""
+
+
+# ---------------------------------------------------------------------- helpers
+def _scene_id(path: str) -> str:
+    return Path(path).stem
+
+
+def _open(scene_files: list[str], store_dir: str | None = None, with_engine: bool = True):
+    """A store (and engine) with the scene files loaded, each into the scene named by its base name."""
+    from affordkb.kb.engine import shared_engine
+    from affordkb.kb.store import Store
+
+    engine = shared_engine() if with_engine else None
+    store = Store(directory=store_dir, engine=engine)
+    reports = [store.load(_scene_id(f), path=f, replace=True) for f in scene_files]
+    return store, engine, reports
+
+
+def _summary(store, scene: str) -> str:
+    from rdflib import RDF
+
+    from affordkb.kb.namespace import AKB, shorten
+
+    triples = store.triples(scene)
+    types = Counter(shorten(str(o)) for _s, p, o in triples if p == RDF.type)
+    parts = sum(1 for _s, p, _o in triples if p == AKB.hasPart)
+    risks = types.pop("akb:CollisionRisk", 0)
+    relations = sum(1 for _s, p, _o in triples if p in {AKB.on, AKB["in"], AKB.above, AKB.beside, AKB.inside,
+                                                        AKB.supporting, AKB.alignedWith, AKB.reachableFrom})
+    cats = ", ".join(f"{n} {c}" for c, n in sorted(types.items()))
+    return (f"scene {scene}: {len(triples)} triples; {parts} parts; {relations} spatial relations; "
+            f"{risks} collision-risk edges\n  types: {cats}")
+
+
+def _print_answers(answers, as_json: bool) -> None:
+    from affordkb.kb.explain import show
+
+    if as_json:
+        print(json.dumps({"variables": answers.variables,
+                          "answers": [{k: _jsonable(v) for k, v in row.items()} for row in answers.rows],
+                          "more": answers.more}, indent=2))
+        return
+    if not answers.rows:
+        print("false.")
+        return
+    if not answers.variables:
+        print("true.")
+        return
+    cells = [[show(row[v]) for v in answers.variables] for row in answers.rows]
+    widths = [max(len(v), *(len(r[i]) for r in cells)) for i, v in enumerate(answers.variables)]
+    print("  ".join(v.ljust(w) for v, w in zip(answers.variables, widths)))
+    print("  ".join("-" * w for w in widths))
+    for r in cells:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)))
+    tail = " (more answers exist: raise --limit)" if answers.more else ""
+    print(f"{len(cells)} answer(s){tail}")
+
+
+def _jsonable(v):
+    from rdflib import BNode, Literal, URIRef
+
+    from affordkb.kb.terms import Term
+
+    if isinstance(v, (URIRef, BNode)):
+        return str(v)
+    if isinstance(v, Literal):
+        return {"value": str(v), "datatype": str(v.datatype) if v.datatype else None, "lang": v.language}
+    if isinstance(v, Term):
+        return {"functor": v.name, "args": [_jsonable(a) for a in v.args]}
+    if isinstance(v, list):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+# ---------------------------------------------------------------------- commands
+def cmd_load(args) -> int:
+    from affordkb.kb.store import Store
+
+    store = Store(directory=args.store, engine=None)
+    for f in args.files:
+        report = store.load(args.scene or _scene_id(f), path=f, replace=not args.merge)
+        print(f"loaded {f}: {report.added} triples, valid")
+        print(_summary(store, report.scene))
+    if args.store:
+        print(f"stored in {args.store}")
+    store.close()
+    return 0
+
+
+def cmd_query(args) -> int:
+    from affordkb.kb.explain import render_proof
+
+    store, engine, _ = _open(args.scene, store_dir=args.store)
+    scene = args.scope or (_scene_id(args.scene[0]) if len(args.scene) == 1 else None)
+    goal = args.goal.strip().rstrip(".")
+    if args.explain:
+        answers = engine.query(f"explain(({goal}), Proof__)", scene=scene, limit=args.limit, time_limit=args.timeout)
+        for i, row in enumerate(answers.rows, 1):
+            proof = row.pop("Proof__")
+            print(f"answer {i}: " + (", ".join(f"{k} = {_show(v)}" for k, v in row.items()) or "true"))
+            print(render_proof(proof, indent=1))
+        if not answers.rows:
+            print("false.")
+        return 0 if answers.rows else 1
+    answers = engine.query(goal, scene=scene, limit=args.limit, time_limit=args.timeout)
+    _print_answers(answers, args.json)
+    return 0 if answers.rows else 1
+
+
+def _show(v):
+    from affordkb.kb.explain import show
+
+    return show(v)
+
+
+def cmd_export(args) -> int:
+    from affordkb.kb.store import Store
+
+    store = Store(directory=args.store, engine=None)
+    out = []
+    for item in args.scenes:
+        if Path(item).is_file():
+            scene = _scene_id(item)
+            store.load(scene, path=item, replace=True)
+        else:
+            scene = item
+            if not store.has_scene(scene):
+                known = ", ".join(store.scenes()) or "none"
+                raise CLIError(f"no scene {scene!r} (and no such file); scenes in the store: {known}")
+        out.append(store.export(scene, args.format))
+    text = "\n".join(out)
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_repl(args) -> int:
+    from affordkb.kb.store import Store
+
+    swipl = shutil.which("swipl")
+    if swipl is None:
+        raise CLIError("swipl is not installed: run `make venv` (it installs swi-prolog-nox)")
+    checker = Store(engine=None)  # validate the scene files first: a bad file gets our clear error
+    for f in args.scene:
+        checker.load(_scene_id(f), path=f, replace=True)
+    loader = paths.rules_loader()
+    goals = [f"consult({_quote(str(loader))})", "load_kb"]
+    goals += [f"load_scene({_quote(str(Path(f).resolve()))})" for f in args.scene]
+    goals += ["use_module(library(semweb/rdf_portray))", "rdf_portray_as(prefix:id)"]
+    banner = ("affordkb REPL: SWI-Prolog with the rules of rules/ and the knowledge of kb/. "
+              "Try  grasp_part(pouring, mug0, P).  Edit a rule file and type  make.  to reload.")
+    goals.append(f"format(user_error, '~w~n', [{_quote(banner)}])")
+    argv = [swipl, "-q"] + [x for g in goals for x in ("-g", g)]
+    os.execv(swipl, argv)
+    return 0  # not reached
+
+
+def _quote(text: str) -> str:
+    return "'" + text.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+def cmd_demo(args) -> int:
+    from affordkb.kb.explain import render_proof, show
+
+    scene_file = str(paths.root() / EXAMPLE_SCENE)
+    print(f"affordkb {__version__} demo: the knowledge base answers grasp questions on {EXAMPLE_SCENE}")
+    store, engine, reports = _open([scene_file])
+    print(_summary(store, reports[0].scene))
+    scene = reports[0].scene
+    questions = [
+        ("Which part of the mug do I grasp to pour?", "grasp_part(pouring, mug0, Part)"),
+        ("Which part of the knife must I never grasp when cutting?", "forbidden_part(cutting, knife0, Part)"),
+        ("Which part of the knife do I grasp to cut?", "grasp_part(cutting, knife0, Part)"),
+        ("The paper's query: a graspable, collision-free part of cup1?",
+         "object(cup1), has_part(cup1, Part), affordance(Part, grasp), collision_free(Part, scene)"),
+        ("The gripper holds the bottle: must it replan?", "replan_needed(Object, Reason)"),
+    ]
+    for text, goal in questions:
+        answers = engine.query(goal, scene=scene)
+        print(f"\n? {text}\n  {goal}.")
+        if not answers.rows:
+            print("  false.")
+        for row in answers.rows:
+            print("  " + ", ".join(f"{k} = {show(v)}" for k, v in row.items()))
+    why = engine.query("explain(grasp_part(pouring, mug0, P), Proof)", scene=scene, limit=1)
+    print("\nWhy the handle? explain(grasp_part(pouring, mug0, P), Proof):")
+    print(render_proof(why.rows[0]["Proof"], indent=1))
+    return 0
+
+
+# ---------------------------------------------------------------------- parser
+EPILOG = """examples:
+  affordkb load examples/kitchen.ttl
+  affordkb query --scene examples/kitchen.ttl "grasp_part(pouring, mug0, P)"
+  affordkb repl --scene examples/kitchen.ttl
+  affordkb export --format json-ld examples/kitchen.ttl
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="affordkb", description=__doc__ + " Affordance-aware manipulation driven by "
+                                "an RDF knowledge base mirrored into SWI-Prolog.",
+                                epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"affordkb {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name, help, func, example):
+        sp = sub.add_parser(name, help=help, description=help, epilog=f"example:\n  {example}",
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp.set_defaults(func=func)
+        return sp
+
+    sp = add("demo", "load the knowledge base and answer sample grasp questions", cmd_demo, "affordkb demo")
+
+    sp = add("load", "validate RDF files against the shapes, load them and print a summary", cmd_load,
+             "affordkb load examples/kitchen.ttl --store ~/.affordkb/store")
+    sp.add_argument("files", nargs="+", metavar="FILE", help="Turtle (.ttl), N-Triples (.nt) or JSON-LD (.jsonld)")
+    sp.add_argument("--store", metavar="DIR", help="keep the scenes on disk here (Oxigraph); default: in memory")
+    sp.add_argument("--scene", metavar="ID", help="load into this scene id (default: each file's base name)")
+    sp.add_argument("--merge", action="store_true", help="add to the scene instead of replacing it")
+
+    sp = add("query", "prove a Prolog goal over the knowledge base and print its answers", cmd_query,
+             'affordkb query --scene examples/kitchen.ttl "grasp_part(pouring, mug0, P)"')
+    sp.add_argument("goal", metavar="GOAL", help="a Prolog goal; local names such as mug0 work")
+    sp.add_argument("--scene", action="append", default=[], metavar="FILE",
+                    help="load this scene file first (repeatable); one file scopes the goal to it")
+    sp.add_argument("--store", metavar="DIR", help="also use the scenes kept in this on-disk store")
+    sp.add_argument("--in", dest="scope", metavar="ID", help="scope the goal to this scene id")
+    sp.add_argument("--json", action="store_true", help="print the answers as JSON")
+    sp.add_argument("--explain", action="store_true", help="print the proof of each answer")
+    sp.add_argument("--limit", type=int, default=100, help="at most this many answers (default 100)")
+    sp.add_argument("--timeout", type=float, default=5.0, help="seconds before the goal is stopped (default 5)")
+
+    sp = add("repl", "the SWI-Prolog toplevel with the rules and the scene loaded", cmd_repl,
+             "affordkb repl --scene examples/kitchen.ttl")
+    sp.add_argument("--scene", action="append", default=[], metavar="FILE", help="scene file to load (repeatable)")
+
+    sp = add("export", "write a scene as Turtle, N-Triples or JSON-LD", cmd_export,
+             "affordkb export --format json-ld examples/kitchen.ttl")
+    sp.add_argument("scenes", nargs="+", metavar="SCENE", help="a scene file, or a scene id in --store")
+    sp.add_argument("--store", metavar="DIR", help="the on-disk store holding the scenes")
+    sp.add_argument("--format", default="turtle", choices=["turtle", "nt", "json-ld"], help="default turtle")
+    sp.add_argument("--out", metavar="FILE", help="write here instead of standard output")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from affordkb.kb.errors import KBError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (KBError, CLIError, FileNotFoundError) as e:
+        print(f"affordkb {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

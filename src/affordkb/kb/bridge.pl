@@ -1,0 +1,188 @@
+:- module(akb_bridge,
+          [ py_query/6,            % +GoalText, +Scene, +Max, +Seconds, +Inferences, -Json
+            py_apply/4,            % +Graph, +AddNTriples, +DelNTriples, -Json
+            py_replace/3,          % +Graph, +NTriples, -Json
+            py_graph_triples/2,    % +Graph, -Json
+            py_graphs/1            % -Json
+          ]).
+/** <module> The bridge between Python and the rules
+
+Python calls only these predicates, always from the one engine thread. Arguments arrive as text;
+answers leave as JSON text that Python turns into Python values, so no Prolog term text and no byte
+strings reach a caller. Triples cross as N-Triples, which keeps IRIs, blank-node labels, datatypes and
+language tags exact.
+*/
+:- use_module(library(semweb/rdf_db)).     % raw literal(type(T, Lex)) terms: exact round trip
+:- use_module(library(semweb/rdf_ntriples)).
+:- use_module(library(http/json)).
+:- use_module(library(time)).
+:- use_module(library(apply)).
+:- use_module(library(lists)).
+:- use_module(library(yall)).
+
+% rdf11's literal operators, to read answers that rules return as rdf11 values.
+:- op(110, xfx, @).
+:- op(650, xfx, ^^).
+
+%!  py_query(+GoalText, +Scene, +Max, +Seconds, +Inferences, -Json) is det.
+%
+%   Prove the goal read from GoalText (in the scope of Scene, or every graph when Scene is '') and
+%   return up to Max answers as JSON `{"ok":true,"vars":[...],"answers":[...],"more":Bool}`, or
+%   `{"ok":false,"error":{"kind":K,"message":M,...}}`. Seconds and Inferences bound the proof.
+py_query(Text, Scene, Max, Seconds, Inferences, Json) :-
+    catch(query_dict(Text, Scene, Max, Seconds, Inferences, Dict), E, error_dict(E, Text, Dict)),
+    json_text(Dict, Json).
+
+query_dict(Text, Scene0, Max0, Seconds0, Inferences0, _{ok:true, vars:Names, answers:Rows, more:More}) :-
+    maplist(text_number, [Max0, Seconds0, Inferences0], [Max, Seconds, Inferences]),
+    atom_string(Scene, Scene0),
+    read_goal(Text, Goal, Bindings),
+    include(named_var, Bindings, Shown),
+    maplist([Name=Var, Name, Var]>>true, Shown, Names, Vars),
+    (   Scene == '' -> Scoped = user:Goal ; Scoped = akb_graph:in_scene(Scene, user:Goal) ),
+    N is Max + 1,
+    call_with_time_limit(Seconds,
+        call_with_inference_limit(once(findnsols(N, Vars, Scoped, Found0)), Inferences, Why)),
+    (   Why == inference_limit_exceeded -> throw(inference_limit_exceeded) ; true ),
+    length(Found0, Len),
+    (   Len > Max -> More = true, length(Found, Max), append(Found, _, Found0)
+    ;   More = false, Found = Found0
+    ),
+    maplist(encode_row, Found, Rows).
+
+text_number(T, N) :- ( number(T) -> N = T ; number_string(N, T) ).
+
+read_goal(Text, Goal, Bindings) :-
+    term_string(Goal, Text, [variable_names(Bindings), module(user)]),
+    (   callable(Goal) -> true ; type_error(callable, Goal) ).
+
+named_var(Name=_) :- \+ sub_atom(Name, 0, _, _, '_').
+
+encode_row(Values, Row) :- maplist(encode, Values, Row).
+
+%   encode(+Term, -JSON): IRIs, blank nodes, literals, numbers, strings, lists and compounds, tagged
+%   so that Python can rebuild each as its own kind of value.
+encode(V, null) :- var(V), !.
+encode(N, N) :- integer(N), !.
+encode(F, J) :- float(F), !, ( F =:= F, abs(F) =\= inf -> J = F ; format(string(S), "~w", [F]), J = _{t:float, v:S} ).
+encode(S, _{t:str, v:S}) :- string(S), !.
+encode(A, J) :- atom(A), !, encode_atom(A, J).
+encode(L, J) :- is_list(L), !, maplist(encode, L, J).
+encode(literal(L), J) :- !, encode_literal(L, J).
+encode(V^^T, _{t:lit, v:Lex, dt:T}) :- !, lexical(V, Lex).
+encode(V@L, _{t:lit, v:Lex, lang:L}) :- !, lexical(V, Lex).
+encode(T, _{t:term, f:F, a:Args}) :- compound(T), !,
+    compound_name_arguments(T, F, As), maplist(encode, As, Args).
+encode(X, _{t:text, v:S}) :- format(string(S), "~q", [X]).
+
+encode_atom(A, _{t:bnode, v:Id}) :- sub_atom(A, 0, 2, _, '_:'), !, sub_atom(A, 2, _, 0, Id).
+encode_atom(A, _{t:iri, v:A}) :- iri_like(A), !.
+encode_atom(A, _{t:atom, v:A}).
+
+iri_like(A) :-
+    sub_atom(A, B, _, _, ':'), B > 1, !,
+    sub_atom(A, 0, B, _, Scheme),
+    atom_codes(Scheme, [C|Cs]), code_type(C, alpha),
+    forall(member(X, Cs), ( code_type(X, alnum) ; memberchk(X, `+-.`) )),
+    \+ sub_atom(A, _, _, _, ' ').
+
+encode_literal(type(T, V), _{t:lit, v:Lex, dt:T}) :- !, lexical(V, Lex).
+encode_literal(lang(L, V), _{t:lit, v:Lex, lang:L}) :- !, lexical(V, Lex).
+encode_literal(V, _{t:lit, v:Lex}) :- lexical(V, Lex).
+
+lexical(V, S) :- ( string(V) -> S = V ; atom(V) -> atom_string(V, S) ; format(string(S), "~w", [V]) ).
+
+error_dict(E, Text, _{ok:false, error:Err}) :-
+    error_kind(E, Kind, Extra),
+    message_text(E, Msg),
+    put_dict(Extra, _{kind:Kind, message:Msg, goal:Text}, Err).
+
+error_kind(error(syntax_error(What), string(S, Pos)), syntax, _{what:What, line:L, column:C}) :- !,
+    line_column(S, Pos, L, C).
+error_kind(error(syntax_error(What), _), syntax, _{what:What}) :- !.
+error_kind(time_limit_exceeded, time_limit, _{}) :- !.
+error_kind(inference_limit_exceeded, inference_limit, _{}) :- !.
+error_kind(error(existence_error(procedure, PI), _), unknown_predicate, _{predicate:S}) :- !,
+    format(string(S), "~q", [PI]).
+error_kind(error(Formal, _), Kind, _{}) :- compound(Formal), !, functor(Formal, Kind, _).
+error_kind(error(Formal, _), Formal, _{}) :- atom(Formal), !.
+error_kind(_, exception, _{}).
+
+line_column(S, Pos, Line, Col) :-
+    sub_string(S, 0, Pos, _, Before),
+    split_string(Before, "\n", "", Lines),
+    length(Lines, Line),
+    last(Lines, LastLine),
+    string_length(LastLine, C0),
+    Col is C0 + 1.
+
+message_text(inference_limit_exceeded, "Inference limit exceeded: the goal ran too long (or loops)") :- !.
+message_text(error(existence_error(procedure, PI), _), Msg) :- !,
+    format(string(Msg), "Unknown procedure: ~q", [PI]).
+message_text(E, Msg) :-
+    E = error(syntax_error(_), _), !,
+    translated(E, Msg0),
+    split_string(Msg0, "\n", "", [Msg|_]).
+message_text(E, Msg) :-
+    translated(E, Msg).
+
+translated(E, Msg) :-
+    catch(( '$messages':translate_message(E, Lines, []),
+            with_output_to(string(Msg0), print_message_lines(current_output, '', Lines)),
+            split_string(Msg0, "", "\n ", [Msg]) ),
+          _, format(string(Msg), "~q", [E])).
+
+json_text(Dict, Json) :-
+    with_output_to(string(Json), json_write_dict(current_output, Dict, [width(0)])).
+
+%!  py_apply(+Graph, +AddNTriples, +DelNTriples, -Json) is det.
+%
+%   Remove the triples of DelNTriples from Graph and add those of AddNTriples, as one transaction.
+%   Json counts them: `{"ok":true,"added":A,"removed":R}`.
+py_apply(Graph0, AddText, DelText, Json) :-
+    atom_string(Graph, Graph0),
+    catch(( ntriples(AddText, Adds),
+            ntriples(DelText, Dels),
+            rdf_transaction(( maplist(retract_in(Graph), Dels),
+                              maplist(assert_in(Graph), Adds) )),
+            length(Adds, A), length(Dels, R),
+            Dict = _{ok:true, added:A, removed:R} ),
+          E, error_dict(E, "", Dict)),
+    json_text(Dict, Json).
+
+%!  py_replace(+Graph, +NTriples, -Json) is det.
+%
+%   The bulk path: Graph holds exactly the triples of NTriples afterwards.
+py_replace(Graph0, Text, Json) :-
+    atom_string(Graph, Graph0),
+    catch(( ntriples(Text, Triples),
+            rdf_transaction(( rdf_unload_graph(Graph), maplist(assert_in(Graph), Triples) )),
+            length(Triples, A),
+            Dict = _{ok:true, added:A, removed:0} ),
+          E, error_dict(E, "", Dict)),
+    json_text(Dict, Json).
+
+ntriples("", []) :- !.
+ntriples('', []) :- !.
+ntriples(Text, Triples) :-
+    setup_call_cleanup(open_string(Text, In),
+                       rdf_read_ntriples(In, Triples, [anon_prefix('_:')]),
+                       close(In)).
+
+assert_in(G, rdf(S, P, O)) :- rdf_assert(S, P, O, G).
+retract_in(G, rdf(S, P, O)) :- rdf_retractall(S, P, O, G).
+
+%!  py_graph_triples(+Graph, -Json) is det.
+%
+%   Every triple of Graph, exactly as stored, as a JSON list of [S, P, O].
+py_graph_triples(Graph0, Json) :-
+    atom_string(Graph, Graph0),
+    findall([ES, EP, EO], ( rdf(S, P, O, Graph), maplist(encode, [S, P, O], [ES, EP, EO]) ), Rows),
+    json_text(_{ok:true, triples:Rows}, Json).
+
+%!  py_graphs(-Json) is det.
+%
+%   The graphs Prolog holds, with their sizes.
+py_graphs(Json) :-
+    findall(_{graph:G, triples:N}, ( rdf_graph(G), rdf_graph_property(G, triples(N)) ), Gs),
+    json_text(_{ok:true, graphs:Gs}, Json).

@@ -1,0 +1,200 @@
+"""The one Prolog engine thread. Every Prolog call in affordkb goes through it, fed by a queue."""
+
+from __future__ import annotations
+
+import atexit
+import json
+import queue
+import threading
+from collections.abc import Callable
+from concurrent.futures import Future
+from ctypes import byref, c_char_p
+from dataclasses import dataclass
+from typing import Any
+
+from affordkb import paths
+from affordkb.kb.errors import KBError, QueryError
+from affordkb.kb.terms import python_value
+
+DEFAULT_TIME_LIMIT_S = 5.0
+DEFAULT_INFERENCE_LIMIT = 50_000_000
+DEFAULT_MAX_ANSWERS = 1000
+
+
+@dataclass
+class Answers:
+    """The answers to one goal: the variable names and one dict of Python values per answer."""
+
+    variables: list[str]
+    rows: list[dict[str, Any]]
+    more: bool  # there were more answers than were asked for
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    def __bool__(self) -> bool:
+        return bool(self.rows)
+
+
+class PrologEngine:
+    """SWI-Prolog with affordkb's rules and knowledge loaded, served by one thread.
+
+    pyswip keeps one global "query open" flag and SWI-Prolog engines belong to threads, so callers never
+    touch Prolog themselves: they submit jobs, the engine thread runs them one at a time.
+    """
+
+    def __init__(self, load_kb: bool = True) -> None:
+        self._jobs: queue.Queue[tuple[Callable[[], Any], Future] | None] = queue.Queue()
+        self._ready: Future = Future()
+        self._thread = threading.Thread(target=self._serve, args=(load_kb,), name="prolog-engine", daemon=True)
+        self._thread.start()
+        self._ready.result()
+        # Stop the engine thread before pyswip's exit handler cleans Prolog up, or SWI-Prolog warns
+        # that it cannot stop a thread that still holds an engine.
+        atexit.register(self.close)
+
+    # ------------------------------------------------------------------ the thread
+    def _serve(self, load_kb: bool) -> None:
+        try:
+            self._setup(load_kb)
+        except BaseException as e:  # noqa: BLE001 - reported to the constructor
+            self._ready.set_exception(e)
+            return
+        self._ready.set_result(True)
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                self._c._lib.PL_thread_destroy_engine()
+                return
+            fn, fut = job
+            if not fut.set_running_or_notify_cancel():
+                continue
+            try:
+                fut.set_result(fn())
+            except BaseException as e:  # noqa: BLE001 - handed to the caller
+                fut.set_exception(e)
+
+    def _setup(self, load_kb: bool) -> None:
+        # Imported here so that SWI-Prolog is initialised on this thread.
+        from pyswip import core
+
+        self._c = core
+        # pyswip's exit handler runs PL_cleanup, which cannot stop SWI-Prolog's own helper threads (gc,
+        # the alarm scheduler of call_with_time_limit/2) and warns. The process is ending: the OS frees it.
+        atexit.unregister(core.cleanupProlog)
+        if core.PL_thread_self() == -1 and core.PL_thread_attach_engine(None) == -1:
+            raise KBError("cannot attach a SWI-Prolog engine to the engine thread")
+        self._consult(paths.bridge_file())
+        self._consult(paths.rules_loader())
+        if load_kb:
+            self._call_text("user", "load_kb", [], out=False)
+
+    def _consult(self, file) -> None:
+        self._call_text("user", "consult", [str(file)], out=False)
+
+    def _call_text(self, module: str, name: str, args: list[str], out: bool = True) -> str | None:
+        """Call module:name(Args..., Out) with text arguments; return Out's text."""
+        c = self._c
+        arity = len(args) + (1 if out else 0)
+        fid = c.PL_open_foreign_frame()
+        try:
+            refs = c.PL_new_term_refs(max(arity, 1))
+            for i, a in enumerate(args):
+                c.PL_put_chars(refs + i, c.PL_STRING | c.REP_UTF8, -1, a.encode("utf-8"))
+            pred = c.PL_predicate(name.encode(), arity, module.encode())
+            qid = c.PL_open_query(None, c.PL_Q_NODEBUG | c.PL_Q_CATCH_EXCEPTION, pred, refs)
+            try:
+                ok = c.PL_next_solution(qid)
+                if not ok:
+                    exc = c.PL_exception(qid)
+                    if exc:
+                        raise KBError(f"Prolog {module}:{name}/{arity} raised: {self._text_of(exc)}")
+                    raise KBError(f"Prolog {module}:{name}/{arity} failed")
+                if not out:
+                    return None
+                s = c_char_p()
+                flags = c.CVT_ATOM | c.CVT_STRING | c.REP_UTF8 | c.BUF_STACK
+                if not c.PL_get_chars(refs + len(args), byref(s), flags):
+                    raise KBError(f"Prolog {module}:{name}/{arity} returned a non-text answer")
+                return s.value.decode("utf-8")
+            finally:
+                c.PL_cut_query(qid)
+        finally:
+            c.PL_discard_foreign_frame(fid)
+
+    def _text_of(self, term) -> str:
+        c = self._c
+        s = c_char_p()
+        flags = c.CVT_WRITEQ | c.REP_UTF8 | c.BUF_STACK
+        return s.value.decode("utf-8") if c.PL_get_chars(term, byref(s), flags) else "<unprintable>"
+
+    # ------------------------------------------------------------------ the callers' side
+    def submit(self, fn: Callable[[], Any]) -> Future:
+        fut: Future = Future()
+        self._jobs.put((fn, fut))
+        return fut
+
+    def call_json(self, name: str, *args: str) -> dict[str, Any]:
+        """Call akb_bridge:name(Args..., Json) on the engine thread; return the decoded JSON."""
+        text = self.submit(lambda: self._call_text("akb_bridge", name, list(args))).result()
+        return json.loads(text)
+
+    def consult(self, file) -> None:
+        """Consult a Prolog file (rules of your own) into `user`."""
+        self.submit(lambda: self._consult(file)).result()
+
+    def query(
+        self,
+        goal: str,
+        scene: str | None = None,
+        limit: int = DEFAULT_MAX_ANSWERS,
+        time_limit: float = DEFAULT_TIME_LIMIT_S,
+        inference_limit: int = DEFAULT_INFERENCE_LIMIT,
+    ) -> Answers:
+        """Prove goal (Prolog text such as "grasp_part(pouring, mug0, P)") and return its answers.
+
+        Args:
+            goal: the goal, without the trailing full stop.
+            scene: a scene id or graph IRI to scope the goal to; None sees every graph.
+            limit: at most this many answers.
+            time_limit: seconds before the goal is stopped.
+            inference_limit: logical inferences before the goal is stopped.
+
+        Raises:
+            QueryError: the goal could not be read, called an unknown predicate, or hit a limit.
+        """
+        from affordkb.kb.namespace import scene_graph_iri
+
+        graph = str(scene_graph_iri(scene)) if scene else ""
+        reply = self.call_json(
+            "py_query", goal, graph, str(int(limit)), repr(float(time_limit)), str(int(inference_limit))
+        )
+        if not reply["ok"]:
+            err = reply["error"]
+            details = {k: v for k, v in err.items() if k not in ("kind", "message")}
+            raise QueryError(err["kind"], err["message"], **details)
+        names = reply["vars"]
+        rows = [dict(zip(names, map(python_value, row))) for row in reply["answers"]]
+        return Answers(names, rows, reply["more"])
+
+    def close(self) -> None:
+        """Stop the engine thread (idempotent)."""
+        if self._thread.is_alive():
+            self._jobs.put(None)
+            self._thread.join(timeout=5)
+
+
+_shared: PrologEngine | None = None
+_shared_lock = threading.Lock()
+
+
+def shared_engine() -> PrologEngine:
+    """The process's engine (SWI-Prolog can be initialised only once per process)."""
+    global _shared
+    with _shared_lock:
+        if _shared is None:
+            _shared = PrologEngine()
+        return _shared

@@ -1,0 +1,58 @@
+"""Errors the knowledge base raises; each names what was wrong so a user can fix it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+class KBError(Exception):
+    """Base of every affordkb knowledge-base error."""
+
+
+class LoadError(KBError):
+    """A file or text could not be parsed; the message names the file and line."""
+
+
+@dataclass
+class Violation:
+    """One broken constraint: the focus node, the property path, the value and what was expected."""
+
+    focus: str
+    path: str | None
+    value: str | None
+    message: str
+    shape: str = ""
+
+    def __str__(self) -> str:
+        where = self.focus + (f" {self.path}" if self.path else "")
+        val = f" = {self.value}" if self.value is not None else ""
+        return f"{where}{val}: {self.message}"
+
+
+@dataclass
+class ValidationError(KBError):
+    """A write broke the shapes or used unknown vocabulary; nothing was committed."""
+
+    violations: list[Violation] = field(default_factory=list)
+    source: str = ""
+
+    def __str__(self) -> str:
+        head = f"{self.source}: " if self.source else ""
+        lines = [f"{head}{len(self.violations)} violation(s), nothing was written:"]
+        lines += [f"  - {v}" for v in self.violations[:20]]
+        if len(self.violations) > 20:
+            lines.append(f"  ... and {len(self.violations) - 20} more")
+        return "\n".join(lines)
+
+
+class QueryError(KBError):
+    """A Prolog goal could not be read or run (syntax, unknown predicate, time or inference limit)."""
+
+    def __init__(self, kind: str, message: str, **details: object) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.message = message
+        self.details = details
+
+    def __str__(self) -> str:
+        return f"{self.kind}: {self.message}"

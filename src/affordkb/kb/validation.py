@@ -1,0 +1,313 @@
+"""Checks every write against ontology/shapes.ttl and the vocabulary before it commits.
+
+The shapes use a small part of SHACL Core (targets by class, subjects-of and objects-of; sh:class,
+sh:datatype, sh:nodeKind, sh:in, counts and numeric ranges on simple paths). They are compiled once
+into Python checks, and a change is checked only at the nodes it touches and the nodes that point at
+them, so a control step's ten-triple update costs microseconds, not a whole-graph SHACL run. Shapes
+that use any other SHACL term are refused when loaded, so no constraint is ever silently ignored.
+tests/kb/test_validation.py checks that pyshacl, the reference implementation, agrees.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from rdflib import RDF, RDFS, BNode, Graph, Literal, Namespace, URIRef
+from rdflib.namespace import OWL, XSD
+from rdflib.term import Node
+
+from affordkb.kb.errors import Violation
+from affordkb.kb.namespace import AKB, shorten
+from affordkb.kb.terms import Triple
+
+SH = Namespace("http://www.w3.org/ns/shacl#")
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_LEXICAL = {
+    AKB.Vector3: re.compile(rf"^{_NUMBER} {_NUMBER} {_NUMBER}$"),
+    AKB.Pose: re.compile(rf"^{_NUMBER}(?: {_NUMBER}){{6}}$"),
+}
+_SUPPORTED = {
+    RDF.type, RDFS.comment, RDFS.label, SH.targetClass, SH.targetSubjectsOf, SH.targetObjectsOf,
+    SH.property, SH.path, SH.minCount, SH.maxCount, SH.datatype, SH["class"], SH.nodeKind, SH["in"],
+    SH.minInclusive, SH.maxInclusive, SH.minExclusive, SH.maxExclusive, SH.message, SH.severity, SH.name,
+}
+
+
+@dataclass
+class PropertyRule:
+    path: URIRef
+    min_count: int | None = None
+    max_count: int | None = None
+    datatype: URIRef | None = None
+    cls: URIRef | None = None
+    node_kind: URIRef | None = None
+    allowed: frozenset[Node] | None = None
+    ranges: list[tuple[URIRef, float]] = field(default_factory=list)  # (sh:minInclusive, 0.0) ...
+    message: str | None = None
+
+
+@dataclass
+class NodeRule:
+    name: str
+    target_classes: list[URIRef] = field(default_factory=list)
+    subjects_of: list[URIRef] = field(default_factory=list)
+    objects_of: list[URIRef] = field(default_factory=list)
+    cls: URIRef | None = None
+    properties: list[PropertyRule] = field(default_factory=list)
+    message: str | None = None
+
+
+class DataView:
+    """The scene as it would be after a change (base + added - removed), together with the knowledge
+    graphs. Validation reads only through these few lookups."""
+
+    def __init__(self, base: Graph | None, kb: Graph, added: Iterable[Triple] = (), removed: Iterable[Triple] = ()):
+        self.base = base
+        self.kb = kb
+        self.removed = set(removed)
+        self.by_s: dict[Node, list[tuple[Node, Node]]] = defaultdict(list)
+        self.by_po: dict[tuple[Node, Node], list[Node]] = defaultdict(list)
+        self.by_o: dict[Node, set[Node]] = defaultdict(set)
+        for s, p, o in added:
+            self.by_s[s].append((p, o))
+            self.by_po[(p, o)].append(s)
+            self.by_o[o].add(s)
+
+    def objects(self, s: Node, p: Node) -> list[Node]:
+        out = [o for p2, o in self.by_s.get(s, ()) if p2 == p]
+        if self.base is not None:
+            out += [o for o in self.base.objects(s, p) if (s, p, o) not in self.removed]
+        if s in self.kb_subjects:
+            out += list(self.kb.objects(s, p))
+        return list(dict.fromkeys(out))
+
+    def predicates(self, s: Node) -> set[Node]:
+        out = {p for p, _o in self.by_s.get(s, ())}
+        if self.base is not None:
+            out |= {p for p, o in self.base.predicate_objects(s) if (s, p, o) not in self.removed}
+        return out
+
+    def has_object_of(self, o: Node, p: Node) -> bool:
+        if self.by_po.get((p, o)):
+            return True
+        if self.base is not None and any((s, p, o) not in self.removed for s in self.base.subjects(p, o)):
+            return True
+        return False
+
+    def referrers(self, o: Node) -> set[Node]:
+        """Subjects of the scene that point at o (one hop back)."""
+        out = set(self.by_o.get(o, ()))
+        if self.base is not None:
+            out |= {s for s, p in self.base.subject_predicates(o) if (s, p, o) not in self.removed}
+        return out
+
+    @property
+    def kb_subjects(self) -> set[Node]:
+        cache = getattr(self.kb, "_akb_subjects", None)
+        if cache is None:
+            cache = set(self.kb.subjects())
+            self.kb._akb_subjects = cache  # type: ignore[attr-defined]
+        return cache
+
+
+class Validator:
+    """The compiled shapes plus the vocabulary of the ontology."""
+
+    def __init__(self, shapes: Graph, kb: Graph) -> None:
+        self.kb = kb
+        self.rules = [self._compile(shapes, n) for n in shapes.subjects(RDF.type, SH.NodeShape)]
+        self.classes = set(kb.subjects(RDF.type, OWL.Class)) | set(kb.subjects(RDF.type, RDFS.Datatype))
+        self.properties = {
+            s for t in (OWL.ObjectProperty, OWL.DatatypeProperty, RDF.Property, OWL.AnnotationProperty)
+            for s in kb.subjects(RDF.type, t)
+        }
+        self._supers: dict[Node, set[Node]] = {}
+        self.targeting = {p for r in self.rules for p in r.subjects_of + r.objects_of}
+
+    # ------------------------------------------------------------------ compiling the shapes
+    def _compile(self, g: Graph, shape: Node) -> NodeRule:
+        self._refuse_unsupported(g, shape)
+        rule = NodeRule(name=shorten(str(shape)))
+        rule.target_classes = list(g.objects(shape, SH.targetClass))
+        rule.subjects_of = list(g.objects(shape, SH.targetSubjectsOf))
+        rule.objects_of = list(g.objects(shape, SH.targetObjectsOf))
+        rule.cls = g.value(shape, SH["class"])
+        rule.message = _text(g.value(shape, SH.message))
+        for ps in g.objects(shape, SH.property):
+            self._refuse_unsupported(g, ps)
+            path = g.value(ps, SH.path)
+            if not isinstance(path, URIRef):
+                raise ValueError(f"shape {rule.name}: only simple IRI paths are supported, got {path!r}")
+            pr = PropertyRule(path=path)
+            pr.min_count = _int(g.value(ps, SH.minCount))
+            pr.max_count = _int(g.value(ps, SH.maxCount))
+            pr.datatype = g.value(ps, SH.datatype)
+            pr.cls = g.value(ps, SH["class"])
+            pr.node_kind = g.value(ps, SH.nodeKind)
+            members = g.value(ps, SH["in"])
+            if members is not None:
+                pr.allowed = frozenset(g.items(members))
+            for kind in (SH.minInclusive, SH.maxInclusive, SH.minExclusive, SH.maxExclusive):
+                v = g.value(ps, kind)
+                if v is not None:
+                    pr.ranges.append((kind, float(v.toPython())))
+            pr.message = _text(g.value(ps, SH.message))
+            rule.properties.append(pr)
+        return rule
+
+    @staticmethod
+    def _refuse_unsupported(g: Graph, node: Node) -> None:
+        for p in g.predicates(node):
+            if p not in _SUPPORTED:
+                raise ValueError(f"shapes.ttl uses {shorten(str(p))}, which affordkb's validator does not check")
+
+    # ------------------------------------------------------------------ class reasoning
+    def supers(self, cls: Node) -> set[Node]:
+        """cls and every class above it by rdfs:subClassOf in the knowledge graphs."""
+        out = self._supers.get(cls)
+        if out is None:
+            out = set(self.kb.transitive_objects(cls, RDFS.subClassOf))
+            self._supers[cls] = out
+        return out
+
+    def is_instance(self, view: DataView, node: Node, cls: Node) -> bool:
+        return any(cls in self.supers(t) for t in view.objects(node, RDF.type))
+
+    # ------------------------------------------------------------------ checking a change
+    def check(self, view: DataView, added: Iterable[Triple], removed: Iterable[Triple] = ()) -> list[Violation]:
+        added = list(added)
+        violations = self.check_vocabulary(added)
+        focus: set[Node] = set()
+        for s, _p, o in list(added) + list(removed):
+            focus.add(s)
+            if not isinstance(o, Literal):
+                focus.add(o)
+        for n in list(focus):
+            focus |= view.referrers(n)
+        for node in focus:
+            violations += self.check_node(view, node)
+        return violations
+
+    def check_vocabulary(self, triples: Iterable[Triple]) -> list[Violation]:
+        out = []
+        ns = str(AKB)
+        for s, p, o in triples:
+            if isinstance(p, URIRef) and str(p).startswith(ns) and p not in self.properties:
+                out.append(Violation(_n(s), _n(p), _n(o), "unknown property" + _suggest(p, self.properties)))
+            if p == RDF.type and isinstance(o, URIRef) and str(o).startswith(ns) and o not in self.classes:
+                out.append(Violation(_n(s), "rdf:type", _n(o), "unknown category or class" + _suggest(o, self.classes)))
+        return out
+
+    def check_node(self, view: DataView, node: Node) -> list[Violation]:
+        out: list[Violation] = []
+        for rule in self.rules:
+            if not self._targets(view, rule, node):
+                continue
+            if rule.cls is not None and not self.is_instance(view, node, rule.cls):
+                out.append(Violation(_n(node), None, None, rule.message or f"must be a {shorten(str(rule.cls))}", rule.name))
+            for pr in rule.properties:
+                out += self._check_property(view, rule, pr, node)
+        return out
+
+    def _targets(self, view: DataView, rule: NodeRule, node: Node) -> bool:
+        if isinstance(node, Literal):
+            return False
+        if rule.subjects_of:
+            preds = view.predicates(node)
+            if any(p in preds for p in rule.subjects_of):
+                return True
+        if any(view.has_object_of(node, p) for p in rule.objects_of):
+            return True
+        return any(self.is_instance(view, node, c) for c in rule.target_classes)
+
+    def _check_property(self, view: DataView, rule: NodeRule, pr: PropertyRule, node: Node) -> list[Violation]:
+        values = view.objects(node, pr.path)
+        out = []
+
+        def bad(value: Node | None, why: str) -> None:
+            msg = f"{why} ({pr.message})" if pr.message else why
+            out.append(Violation(_n(node), shorten(str(pr.path)), None if value is None else _n(value), msg, rule.name))
+
+        if pr.min_count is not None and len(values) < pr.min_count:
+            bad(None, f"needs at least {pr.min_count} value(s), has {len(values)}")
+        if pr.max_count is not None and len(values) > pr.max_count:
+            bad(None, f"allows at most {pr.max_count} value(s), has {len(values)}")
+        for v in values:
+            if pr.datatype is not None and not _has_datatype(v, pr.datatype):
+                bad(v, f"is not a well-formed {shorten(str(pr.datatype))}")
+                continue
+            if pr.cls is not None and not self.is_instance(view, v, pr.cls):
+                bad(v, f"is not a {shorten(str(pr.cls))}")
+            if pr.node_kind is not None and not _has_kind(v, pr.node_kind):
+                bad(v, f"is not of node kind {shorten(str(pr.node_kind))}")
+            if pr.allowed is not None and v not in pr.allowed:
+                bad(v, "is not one of the allowed values")
+            for kind, limit in pr.ranges:
+                if not _in_range(v, kind, limit):
+                    op = {SH.minInclusive: ">=", SH.maxInclusive: "<=", SH.minExclusive: ">", SH.maxExclusive: "<"}[kind]
+                    bad(v, f"must be {op} {limit:g}")
+        return out
+
+
+def _has_datatype(v: Node, dt: URIRef) -> bool:
+    if not isinstance(v, Literal) or v.datatype != dt:
+        return False
+    pattern = _LEXICAL.get(dt)
+    if pattern is not None:
+        return bool(pattern.match(str(v)))
+    return not getattr(v, "ill_typed", False)
+
+
+def _has_kind(v: Node, kind: URIRef) -> bool:
+    kinds = {SH.IRI: (URIRef,), SH.BlankNode: (BNode,), SH.Literal: (Literal,),
+             SH.BlankNodeOrIRI: (BNode, URIRef), SH.IRIOrLiteral: (URIRef, Literal),
+             SH.BlankNodeOrLiteral: (BNode, Literal)}
+    return isinstance(v, kinds[kind])
+
+
+def _in_range(v: Node, kind: URIRef, limit: float) -> bool:
+    if not isinstance(v, Literal):
+        return False
+    try:
+        x = float(v.toPython())
+    except (TypeError, ValueError):
+        return False
+    if kind == SH.minInclusive:
+        return x >= limit
+    if kind == SH.maxInclusive:
+        return x <= limit
+    if kind == SH.minExclusive:
+        return x > limit
+    return x < limit
+
+
+def _int(v: Node | None) -> int | None:
+    return None if v is None else int(v.toPython())
+
+
+def _text(v: Node | None) -> str | None:
+    return None if v is None else str(v)
+
+
+def _n(t: Node) -> str:
+    if isinstance(t, URIRef):
+        return shorten(str(t))
+    if isinstance(t, BNode):
+        return f"_:{t}"
+    if isinstance(t, Literal):
+        return t.n3()
+    return str(t)
+
+
+def _suggest(term: URIRef, known: set[Node]) -> str:
+    names = {shorten(str(k)): k for k in known if str(k).startswith(str(AKB))}
+    close = difflib.get_close_matches(shorten(str(term)), list(names), n=1, cutoff=0.75)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+__all__ = ["DataView", "Validator", "XSD"]
