@@ -9,7 +9,15 @@ test(proof_mentions_forbidden_blade, [nondet]) :-
     in_scene(t_explain, explain(grasp_part(cutting, knife0, P), Proof)),
     P == 'https://w3id.org/affordkb#knife0_handle',
     Proof = [proof(grasp_part(_, _, _), rule(_))],
-    sub_term(proof(triple(_, 'https://w3id.org/affordkb#forbidsGrasping', _), triple), Proof).
+    sub_term(Leaf, Proof), Leaf == proof(triple('https://w3id.org/affordkb#CuttingTask',
+                                                 'https://w3id.org/affordkb#prefersPart',
+                                                 'https://w3id.org/affordkb#Handle'), triple), !.
+test(proof_of_the_forbidden_part, [nondet]) :-
+    in_scene(t_explain, explain(forbidden_part(cutting, knife0, P), Proof)),
+    P == 'https://w3id.org/affordkb#knife0_blade',
+    sub_term(Leaf, Proof), Leaf == proof(triple('https://w3id.org/affordkb#CuttingTask',
+                                                 'https://w3id.org/affordkb#forbidsGrasping',
+                                                 'https://w3id.org/affordkb#Blade'), triple), !.
 test(same_answers_as_goal, Ps == Qs) :-
     in_scene(t_explain, findall(P, grasp_part(cutting, knife0, P), Ps)),
     in_scene(t_explain, findall(P, explain(grasp_part(cutting, knife0, P), _), Qs)).

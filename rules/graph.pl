@@ -64,8 +64,10 @@ in_scene(Scene, Goal) :-
 
 %!  triple(?S, ?P, ?O) is nondet.
 %
-%   A triple of the active scope. Literals come back as rdf11 values (0.85^^xsd:double).
-triple(S, P, O) :-
+%   A triple of the active scope. Literals come back as rdf11 values (0.85^^xsd:double). Goals read
+%   from text may write `akb:mass`: prefixed names are expanded at run time too.
+triple(S0, P0, O0) :-
+    maplist(expand_class, [S0, P0, O0], [S, P, O]),
     (   nb_current(akb_scene, G), atom(G)
     ->  (   rdf(S, P, O, G)
         ;   kb_graph(K), rdf(S, P, O, K)
@@ -90,7 +92,8 @@ instance_of(X, Class0) :-
     ).
 
 % Goals inside meta-calls (distinct/2, findall/3) miss rdf_meta expansion: expand at run time too.
-expand_class(P:L, IRI) :- atom(P), !, rdf_global_id(P:L, IRI).
+expand_class(X, X) :- var(X), !.
+expand_class(P:L, IRI) :- atom(P), atom(L), !, rdf_global_id(P:L, IRI).
 expand_class(X, X).
 
 %!  resolve(+Name, -IRI) is semidet.

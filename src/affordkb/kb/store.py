@@ -29,7 +29,9 @@ FORMATS = {  # file suffix -> rdflib format name
     ".ttl": "turtle", ".turtle": "turtle", ".nt": "nt", ".ntriples": "nt",
     ".jsonld": "json-ld", ".json": "json-ld",
 }
-EXPORT_FORMATS = {"turtle": "turtle", "ttl": "turtle", "nt": "nt", "ntriples": "nt", "json-ld": "json-ld", "jsonld": "json-ld"}
+EXPORT_FORMATS = {
+    "turtle": "turtle", "ttl": "turtle", "nt": "nt", "ntriples": "nt", "json-ld": "json-ld", "jsonld": "json-ld",
+}
 
 
 @dataclass
@@ -113,7 +115,8 @@ class Store:
         return scene_id(str(scene_graph_iri(scene))) in self.scenes()
 
     def _graph(self, scene: str) -> Graph:
-        return self.dataset.graph(scene_graph_iri(scene))
+        # A view on the scene's graph that does not create it (Dataset.graph() would, even for a read).
+        return Graph(store=self.dataset.store, identifier=scene_graph_iri(scene))
 
     def triples(self, scene: str) -> set[Triple]:
         with self._lock:
@@ -140,7 +143,7 @@ class Store:
         """
         graph_iri = scene_graph_iri(tx.scene)
         with self._lock:
-            graph = self.dataset.graph(graph_iri)
+            graph = self._graph(tx.scene)
             wanted = dict.fromkeys(tx.added)  # ordered, without repeats
             if tx.clear_first:
                 base, added, removed = None, list(wanted), set(graph)
@@ -165,6 +168,7 @@ class Store:
                     for t in removed:
                         graph.remove(t)
                 self.dataset.addN((s, p, o, graph) for s, p, o in added)
+                self.dataset.graph(graph_iri)  # the scene exists from its first commit, even when empty
             except Exception as e:  # keep Prolog in step with what rdflib holds
                 if self.mirror is not None:
                     self.mirror.replace(str(graph_iri), graph)
@@ -251,7 +255,8 @@ def parse_rdf(path: str | Path | None = None, data: str | None = None, format: s
         else:
             g.parse(data=data, format=format)
     except BadSyntax as e:
-        raise LoadError(f"{source}:{e.lines + 1}: Turtle syntax error: {e.message}") from None
+        why = getattr(e, "_why", None) or e.message
+        raise LoadError(f"{source}:{e.lines + 1}: Turtle syntax error: {why}") from None
     except json.JSONDecodeError as e:
         raise LoadError(f"{source}:{e.lineno}: JSON syntax error: {e.msg}") from None
     except (ParserError, ValueError, SyntaxError) as e:

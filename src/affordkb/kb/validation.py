@@ -31,6 +31,7 @@ _LEXICAL = {
     AKB.Vector3: re.compile(rf"^{_NUMBER} {_NUMBER} {_NUMBER}$"),
     AKB.Pose: re.compile(rf"^{_NUMBER}(?: {_NUMBER}){{6}}$"),
 }
+_RANGE_OPS = {SH.minInclusive: ">=", SH.maxInclusive: "<=", SH.minExclusive: ">", SH.maxExclusive: "<"}
 _SUPPORTED = {
     RDF.type, RDFS.comment, RDFS.label, SH.targetClass, SH.targetSubjectsOf, SH.targetObjectsOf,
     SH.property, SH.path, SH.minCount, SH.maxCount, SH.datatype, SH["class"], SH.nodeKind, SH["in"],
@@ -209,7 +210,8 @@ class Validator:
             if not self._targets(view, rule, node):
                 continue
             if rule.cls is not None and not self.is_instance(view, node, rule.cls):
-                out.append(Violation(_n(node), None, None, rule.message or f"must be a {shorten(str(rule.cls))}", rule.name))
+                why = rule.message or f"must be a {shorten(str(rule.cls))}"
+                out.append(Violation(_n(node), None, None, why, rule.name))
             for pr in rule.properties:
                 out += self._check_property(view, rule, pr, node)
         return out
@@ -249,7 +251,7 @@ class Validator:
                 bad(v, "is not one of the allowed values")
             for kind, limit in pr.ranges:
                 if not _in_range(v, kind, limit):
-                    op = {SH.minInclusive: ">=", SH.maxInclusive: "<=", SH.minExclusive: ">", SH.maxExclusive: "<"}[kind]
+                    op = _RANGE_OPS[kind]
                     bad(v, f"must be {op} {limit:g}")
         return out
 
@@ -300,6 +302,8 @@ def _n(t: Node) -> str:
     if isinstance(t, BNode):
         return f"_:{t}"
     if isinstance(t, Literal):
+        if t.datatype is not None and not t.language:
+            return f'"{t}"^^{shorten(str(t.datatype))}'
         return t.n3()
     return str(t)
 

@@ -1,0 +1,37 @@
+import itertools
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+AFFORDKB = [sys.executable, "-m", "affordkb.cli"]
+_ids = itertools.count()
+
+
+@pytest.fixture(scope="session")
+def engine():
+    from affordkb.kb.engine import shared_engine
+
+    return shared_engine()
+
+
+@pytest.fixture
+def scene_id(request):
+    """A scene id no other test uses (the engine is shared by the session)."""
+    return f"t{next(_ids)}_{request.node.name[:40]}".replace("[", "_").replace("]", "_").replace("-", "_")
+
+
+@pytest.fixture
+def store(engine):
+    from affordkb.kb.store import Store
+
+    return Store(engine=engine)
+
+
+@pytest.fixture
+def cli_env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
+    return env

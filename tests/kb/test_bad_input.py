@@ -1,0 +1,98 @@
+"""Bad input gets a clear error naming what was wrong, a non-zero exit, and leaves the store as it was."""
+
+import subprocess
+import sys
+
+import pytest
+
+from affordkb.kb.errors import LoadError, QueryError, ValidationError
+from affordkb.kb.namespace import scene_graph_iri
+
+PREFIX = "@prefix akb: <https://w3id.org/affordkb#> .\n"
+GOOD = PREFIX + "akb:mug0 a akb:Mug ; akb:hasPart akb:mug0_handle .\nakb:mug0_handle a akb:Handle .\n"
+EDGE = PREFIX + "akb:r1 a akb:CollisionRisk ; akb:source akb:mug0 ; akb:target akb:mug0 ; akb:riskScore {} .\n"
+
+BAD_WRITES = {
+    "risk_negative": (EDGE.format("-1.0e0"), "must be >= 0"),
+    "risk_high": (EDGE.format('"high"'), "not a well-formed xsd:double"),
+    "risk_ill_typed": (EDGE.format('"high"^^<http://www.w3.org/2001/XMLSchema#double>'), "not a well-formed"),
+    "unknown_category": (PREFIX + "akb:x0 a akb:Spaceship .", "unknown category"),
+    "typo_property": (PREFIX + "akb:mug0 akb:riskscore 1.0e0 .", "did you mean akb:riskScore"),
+    "confidence_above_one": (PREFIX + "akb:mug0 akb:confidence 1.5e0 .", "must be <= 1"),
+    "part_without_class": (PREFIX + "akb:mug0 akb:hasPart akb:thing .", "part class"),
+    "edge_without_target": (PREFIX + "akb:r1 a akb:CollisionRisk ; akb:source akb:mug0 ; akb:riskScore 0.5e0 .",
+                            "at least 1"),
+}
+
+
+def _state(store, scene):
+    return store.triples(scene), store.mirror.triples(str(scene_graph_iri(scene)))
+
+
+@pytest.mark.parametrize("case", sorted(BAD_WRITES))
+def test_shape_violation_leaves_store_as_it_was(store, scene_id, case):
+    store.load(scene_id, data=GOOD, format="turtle")
+    before = _state(store, scene_id)
+    text, expected = BAD_WRITES[case]
+    with pytest.raises(ValidationError) as e:
+        store.load(scene_id, data=text, format="turtle")
+    assert expected in str(e.value)
+    assert _state(store, scene_id) == before
+
+
+def test_malformed_turtle_names_file_and_line(store, scene_id, tmp_path):
+    store.load(scene_id, data=GOOD, format="turtle")
+    before = _state(store, scene_id)
+    bad = tmp_path / "broken.ttl"
+    bad.write_text(PREFIX + "akb:a a akb:Mug .\nakb:b a akb:Cup akb:Bowl .\nakb:c a akb:Box .\n")
+    with pytest.raises(LoadError) as e:
+        store.load(scene_id, path=bad)
+    assert str(bad) in str(e.value) and ":3:" in str(e.value)
+    assert _state(store, scene_id) == before
+
+
+def test_missing_file(store, scene_id, tmp_path):
+    with pytest.raises(LoadError, match="no such file"):
+        store.load(scene_id, path=tmp_path / "absent.ttl")
+
+
+def test_query_syntax_error_names_position(engine):
+    with pytest.raises(QueryError) as e:
+        engine.query("grasp_part(pouring, mug0, P")
+    assert e.value.kind == "syntax" and e.value.details["line"] == 1 and e.value.details["column"] > 1
+
+
+def test_unknown_predicate(engine):
+    with pytest.raises(QueryError, match="nosuch_predicate/1") as e:
+        engine.query("nosuch_predicate(X)")
+    assert e.value.kind == "unknown_predicate"
+
+
+def test_limits_stop_runaway_goals(engine):
+    with pytest.raises(QueryError) as e:
+        engine.query("repeat, fail", time_limit=0.3, inference_limit=10**12)
+    assert e.value.kind == "time_limit"
+    with pytest.raises(QueryError) as e:
+        engine.query("between(1, inf, _), fail", inference_limit=100_000)
+    assert e.value.kind == "inference_limit"
+    assert engine.query("true")  # the engine still answers
+
+
+@pytest.mark.parametrize("case", ["risk_negative", "risk_high", "unknown_category"])
+def test_cli_load_rejects_with_nonzero_exit(tmp_path, cli_env, case):
+    f = tmp_path / f"{case}.ttl"
+    f.write_text(GOOD + BAD_WRITES[case][0].replace(PREFIX, ""))
+    store_dir = tmp_path / "store"
+    r = subprocess.run([sys.executable, "-m", "affordkb.cli", "load", str(f), "--store", str(store_dir)],
+                       capture_output=True, text=True, env=cli_env, timeout=120)
+    assert r.returncode == 2
+    assert str(f) in r.stderr and BAD_WRITES[case][1] in r.stderr
+    listing = subprocess.run([sys.executable, "-m", "affordkb.cli", "export", "--store", str(store_dir), case],
+                             capture_output=True, text=True, env=cli_env, timeout=120)
+    assert listing.returncode == 2 and "no scene" in listing.stderr  # nothing was stored
+
+
+def test_cli_query_syntax_error(cli_env):
+    r = subprocess.run([sys.executable, "-m", "affordkb.cli", "query", "foo(X"],
+                       capture_output=True, text=True, env=cli_env, timeout=120)
+    assert r.returncode == 2 and "Syntax error" in r.stderr

@@ -1,0 +1,96 @@
+"""The store: transactions, formats, the on-disk store, and the exact mirror into Prolog."""
+
+from rdflib import RDF, BNode, Graph, Literal, URIRef
+from rdflib.compare import isomorphic
+from rdflib.namespace import XSD
+
+from affordkb.kb.namespace import AKB, scene_graph_iri
+from affordkb.kb.store import Store
+
+MUG = [
+    (AKB.mug0, RDF.type, AKB.Mug),
+    (AKB.mug0, AKB.hasPart, AKB.mug0_handle),
+    (AKB.mug0_handle, RDF.type, AKB.Handle),
+    (AKB.mug0, AKB.mass, Literal(0.35)),
+]
+
+
+def test_round_trip_is_exact(store, scene_id):
+    """IRIs, blank nodes, typed and language-tagged literals reach Prolog and come back unchanged."""
+    b = BNode("edge7")
+    triples = MUG + [
+        (b, RDF.type, AKB.CollisionRisk), (b, AKB.source, AKB.mug0), (b, AKB.target, AKB.mug0),
+        (b, AKB.riskScore, Literal("0.850", datatype=XSD.double)),      # lexical form kept, not 0.85
+        (AKB.mug0, URIRef("http://www.w3.org/2000/01/rdf-schema#label"), Literal("tasse à café", lang="fr")),
+        (AKB.mug0, URIRef("http://www.w3.org/2000/01/rdf-schema#comment"), Literal('say "hi"\nnew line \\ ok')),
+        (AKB.mug0, AKB.centreOfMass, Literal("0 0 0.05", datatype=AKB.Vector3)),
+        (AKB.mug0, URIRef("http://example.org/x#count"), Literal(3)),
+        (AKB.mug0, URIRef("http://example.org/x#ok"), Literal(True)),
+    ]
+    store.add(scene_id, triples)
+    assert store.mirror.triples(str(scene_graph_iri(scene_id))) == set(triples)
+
+
+def test_diff_reaches_prolog(store, engine, scene_id):
+    store.add(scene_id, MUG)
+    assert engine.query("has_part(mug0, P)", scene=scene_id).rows == [{"P": AKB.mug0_handle}]
+    with store.transaction(scene_id) as tx:
+        tx.remove((AKB.mug0, AKB.hasPart, AKB.mug0_handle))
+        tx.add((AKB.mug0_handle, AKB.partOf, AKB.mug0))
+    assert engine.query("has_part(mug0, P)", scene=scene_id).rows == [{"P": AKB.mug0_handle}]
+    store.remove(scene_id, [(AKB.mug0_handle, AKB.partOf, AKB.mug0)])
+    assert not engine.query("has_part(mug0, P)", scene=scene_id)
+    assert store.mirror.triples(str(scene_graph_iri(scene_id))) == store.triples(scene_id)
+
+
+def test_replace_and_drop(store, engine, scene_id):
+    store.add(scene_id, MUG)
+    store.replace(scene_id, [(AKB.box0, RDF.type, AKB.Box)])
+    assert store.triples(scene_id) == {(AKB.box0, RDF.type, AKB.Box)}
+    assert [r["O"] for r in engine.query("object(O)", scene=scene_id)] == [AKB.box0]
+    store.drop(scene_id)
+    assert scene_id not in store.scenes()
+    assert not engine.query("object(O)", scene=scene_id)
+
+
+def test_scenes_are_separate(store, engine, scene_id):
+    store.add(scene_id + "a", MUG)
+    store.add(scene_id + "b", [(AKB.box0, RDF.type, AKB.Box)])
+    assert [r["O"] for r in engine.query("object(O)", scene=scene_id + "b")] == [AKB.box0]
+
+
+def test_formats_round_trip(store, scene_id):
+    store.add(scene_id, MUG + [(BNode(), RDF.type, AKB.Gripper)])
+    original = Graph()
+    for t in store.triples(scene_id):
+        original.add(t)
+    for fmt in ("turtle", "nt", "json-ld"):
+        text = store.export(scene_id, fmt)
+        other = Store(engine=None)
+        other.load("x", data=text, format=fmt)
+        back = Graph()
+        for t in other.triples("x"):
+            back.add(t)
+        assert isomorphic(original, back), fmt
+
+
+def test_on_disk_store_survives_restart(tmp_path, engine, scene_id):
+    s1 = Store(directory=tmp_path, engine=None)
+    s1.add(scene_id, MUG)
+    s1.close()
+    s2 = Store(directory=tmp_path, engine=engine)  # reopening mirrors the stored scenes into Prolog
+    assert s2.triples(scene_id) == set(MUG)
+    assert engine.query("grasp_part(pick_and_place, mug0, P)", scene=scene_id) is not None
+    assert engine.query("has_part(mug0, P)", scene=scene_id).rows == [{"P": AKB.mug0_handle}]
+    s2.close()
+
+
+def test_the_paper_query(store, engine, scene_id):
+    """Sec. III-B as written:
+    object(cup0), hasPart(cup0, ?part), affordance(?part, grasp), collision_free(?part, scene)."""
+    store.load(scene_id, data="""@prefix akb: <https://w3id.org/affordkb#> .
+        akb:cup0 a akb:Cup ; akb:hasPart akb:cup0_body, akb:cup0_rim .
+        akb:cup0_body a akb:Body .  akb:cup0_rim a akb:Rim .""", format="turtle")
+    rows = engine.query("object(cup0), has_part(cup0, P), affordance(P, grasp), collision_free(P, scene)",
+                        scene=scene_id).rows
+    assert rows == [{"P": AKB.cup0_body}]

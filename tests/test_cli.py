@@ -1,0 +1,78 @@
+"""The `affordkb` command as a user runs it: real processes, real swipl toplevel."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+KITCHEN = str(ROOT / "examples" / "kitchen.ttl")
+
+
+def run(*args, env, input=None):
+    return subprocess.run([sys.executable, "-m", "affordkb.cli", *args], capture_output=True, text=True,
+                          env=env, input=input, timeout=180, cwd=ROOT)
+
+
+@pytest.mark.parametrize("command", ["demo", "load", "query", "repl", "export"])
+def test_help_shows_an_example(command, cli_env):
+    r = run(command, "--help", env=cli_env)
+    assert r.returncode == 0 and "example:" in r.stdout and f"affordkb {command}" in r.stdout
+
+
+def test_load_prints_summary(cli_env):
+    r = run("load", KITCHEN, env=cli_env)
+    assert r.returncode == 0, r.stderr
+    assert "valid" in r.stdout and "2 collision-risk edges" in r.stdout and "1 akb:Mug" in r.stdout
+
+
+def test_query_table_and_json(cli_env):
+    r = run("query", "--scene", KITCHEN, "grasp_part(pouring, mug0, P)", env=cli_env)
+    assert r.returncode == 0, r.stderr
+    assert "akb:mug0_handle" in r.stdout and "1 answer(s)" in r.stdout
+    r = run("query", "--json", "--scene", KITCHEN, "replan_needed(O, R)", env=cli_env)
+    data = json.loads(r.stdout)
+    assert data["answers"][0]["O"] == "https://w3id.org/affordkb#bottle0"
+    assert data["answers"][0]["R"]["functor"] == "risk"
+    r = run("query", "--scene", KITCHEN, "grasp_part(pouring, knife0, P)", env=cli_env)
+    assert r.returncode == 1 and "false." in r.stdout
+
+
+def test_query_explain(cli_env):
+    r = run("query", "--explain", "--scene", KITCHEN, "grasp_part(cutting, knife0, P)", env=cli_env)
+    assert r.returncode == 0, r.stderr
+    assert "P = akb:knife0_handle" in r.stdout and "[triple] akb:CuttingTask akb:prefersPart akb:Handle" in r.stdout
+    assert "\\+(forbidden_part(akb:CuttingTask, akb:knife0, akb:knife0_handle))" in r.stdout
+
+
+def test_export_json_ld(cli_env, tmp_path):
+    out = tmp_path / "k.jsonld"
+    r = run("export", "--format", "json-ld", "--out", str(out), KITCHEN, env=cli_env)
+    assert r.returncode == 0, r.stderr
+    assert "mug0_handle" in out.read_text()
+    assert run("load", str(out), env=cli_env).returncode == 0
+
+
+def test_repl_is_the_swipl_toplevel(cli_env):
+    r = run("repl", "--scene", KITCHEN, env=cli_env,
+            input="once(grasp_part(pouring, mug0, P)).\nonce(forbidden_part(cutting, knife0, B)).\nhalt.\n")
+    assert r.returncode == 0, r.stderr
+    assert "P = akb:mug0_handle" in r.stdout and "B = akb:knife0_blade" in r.stdout
+
+
+def test_repl_make_picks_up_edited_rules(cli_env, tmp_path):
+    mine = tmp_path / "mine.pl"
+    mine.write_text("answer(1).\n")
+    script = (f"consult('{mine}').\nanswer(X).\n"
+              f"open('{mine}', write, S), write(S, 'answer(2).\\n'), close(S).\n"
+              "make.\nanswer(Y).\nhalt.\n")
+    r = run("repl", env=cli_env, input=script)
+    assert "X = 1" in r.stdout and "Y = 2" in r.stdout, r.stdout + r.stderr
+
+
+def test_demo(cli_env):
+    r = run("demo", env=cli_env)
+    assert r.returncode == 0, r.stderr
+    assert "Part = akb:mug0_handle" in r.stdout and "Reason = risk(akb:cup1, 0.85, 0.8)" in r.stdout
