@@ -39,6 +39,8 @@ IRI the store holds.
 %
 %   Make Graph background knowledge, seen by every scene.
 register_kb_graph(G) :-
+    retractall(kb_name_index_built),
+    retractall(kb_name_index(_, _)),
     (   kb_graph(G) -> true ; assertz(kb_graph(G)) ).
 
 %!  scene_graph(?Scene, ?Graph) is det.
@@ -67,7 +69,7 @@ in_scene(Scene, Goal) :-
 %   A triple of the active scope. Literals come back as rdf11 values (0.85^^xsd:double). Goals read
 %   from text may write `akb:mass`: prefixed names are expanded at run time too.
 triple(S0, P0, O0) :-
-    maplist(expand_class, [S0, P0, O0], [S, P, O]),
+    expand_class(S0, S), expand_class(P0, P), expand_class(O0, O),
     (   nb_current(akb_scene, G), atom(G)
     ->  (   rdf(S, P, O, G)
         ;   kb_graph(K), rdf(S, P, O, K)
@@ -128,17 +130,39 @@ resolve(Name, IRI) :-
 %   or skos:altLabel: `pour` and `pouring` both denote akb:PouringTask.
 resolve_individual(Name, _Class, IRI) :- var(Name), !, IRI = Name.
 resolve_individual(Name, Class, IRI) :-
-    resolve(Name, IRI0),
-    instance_of(IRI0, Class), !,
-    IRI = IRI0.
-resolve_individual(Name, Class, IRI) :-
-    atom(Name),
+    atom(Name), \+ sub_atom(Name, _, _, _, ':'), !,
     normalise(Name, Key),
-    instance_of(IRI, Class),
-    (   local_name(IRI, L), normalise(L, Key)
-    ;   ( triple(IRI, rdfs:label, Label) ; triple(IRI, skos:altLabel, Label) ),
-        label_text(Label, Text), normalise(Text, Key)
-    ), !.
+    (   atom_concat('https://w3id.org/affordkb#', Name, IRI0), once(instance_of(IRI0, Class))
+    ->  IRI = IRI0
+    ;   kb_name(Key, IRI0), once(instance_of(IRI0, Class))
+    ->  IRI = IRI0
+    ;   instance_of(IRI0, Class), names(IRI0, Key)       % individuals a scene defines
+    ->  IRI = IRI0
+    ).
+resolve_individual(Name, Class, IRI) :-
+    resolve(Name, IRI0),
+    once(instance_of(IRI0, Class)),
+    IRI = IRI0.
+
+names(IRI, Key) :- local_name(IRI, L), normalise(L, Key).
+names(IRI, Key) :-
+    ( triple(IRI, rdfs:label, Label) ; triple(IRI, skos:altLabel, Label) ),
+    label_text(Label, Text), normalise(Text, Key).
+
+:- dynamic kb_name_index/2, kb_name_index_built/0.
+
+% Names of the knowledge graphs' individuals, indexed once: resolving `pour` must not scan the ontology.
+kb_name(Key, IRI) :-
+    (   kb_name_index_built -> true ; build_kb_name_index ),
+    kb_name_index(Key, IRI).
+
+build_kb_name_index :-
+    forall(( kb_graph(G), rdf(IRI, rdf:type, _, G), atom(IRI), \+ rdf_is_bnode(IRI),
+             distinct(Key, ( local_name(IRI, L), normalise(L, Key)
+                           ; ( rdf(IRI, rdfs:label, Label, G) ; rdf(IRI, skos:altLabel, Label, G) ),
+                             label_text(Label, Text), normalise(Text, Key) )) ),
+           assertz(kb_name_index(Key, IRI))),
+    assertz(kb_name_index_built).
 
 label_text(S@_, S) :- !.
 label_text(S^^_, S) :- !.

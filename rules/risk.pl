@@ -28,10 +28,15 @@ collision_risk(SName, TName, Risk) :-
     distinct(S-T, edge(S, T, _, _)),
     latest_edge(S, T, Risk).
 
+% Start from whichever end is known: a scene holds many edges, an object few.
 edge(S, T, Risk, Time) :-
+    (   nonvar(S)
+    ->  triple(E, akb:source, S), triple(E, akb:target, T)
+    ;   nonvar(T)
+    ->  triple(E, akb:target, T), triple(E, akb:source, S)
+    ;   triple(E, akb:source, S), triple(E, akb:target, T)
+    ),
     triple(E, rdf:type, akb:'CollisionRisk'),
-    triple(E, akb:source, S),
-    triple(E, akb:target, T),
     triple(E, akb:riskScore, R), number_value(R, Risk),
     (   triple(E, akb:time, Tm), number_value(Tm, Time) -> true ; Time = 0 ).
 

@@ -62,6 +62,11 @@ class NodeRule:
     properties: list[PropertyRule] = field(default_factory=list)
     message: str | None = None
 
+    @property
+    def predicates(self) -> set[Node]:
+        """The predicates whose change can change this rule's verdict on a node (rdf:type always can)."""
+        return {RDF.type, *self.subjects_of, *self.objects_of, *(p.path for p in self.properties)}
+
 
 class DataView:
     """The scene as it would be after a change (base + added - removed), together with the knowledge
@@ -74,12 +79,21 @@ class DataView:
         self.by_s: dict[Node, list[tuple[Node, Node]]] = defaultdict(list)
         self.by_po: dict[tuple[Node, Node], list[Node]] = defaultdict(list)
         self.by_o: dict[Node, set[Node]] = defaultdict(set)
+        self._objects: dict[tuple[Node, Node], list[Node]] = {}  # a view lives for one check: memoise
+        self._predicates: dict[Node, set[Node]] = {}
         for s, p, o in added:
             self.by_s[s].append((p, o))
             self.by_po[(p, o)].append(s)
             self.by_o[o].add(s)
 
     def objects(self, s: Node, p: Node) -> list[Node]:
+        key = (s, p)
+        found = self._objects.get(key)
+        if found is None:
+            found = self._objects[key] = self._lookup_objects(s, p)
+        return found
+
+    def _lookup_objects(self, s: Node, p: Node) -> list[Node]:
         out = [o for p2, o in self.by_s.get(s, ()) if p2 == p]
         if self.base is not None:
             out += [o for o in self.base.objects(s, p) if (s, p, o) not in self.removed]
@@ -88,9 +102,12 @@ class DataView:
         return list(dict.fromkeys(out))
 
     def predicates(self, s: Node) -> set[Node]:
-        out = {p for p, _o in self.by_s.get(s, ())}
-        if self.base is not None:
-            out |= {p for p, o in self.base.predicate_objects(s) if (s, p, o) not in self.removed}
+        out = self._predicates.get(s)
+        if out is None:
+            out = {p for p, _o in self.by_s.get(s, ())}
+            if self.base is not None:
+                out |= {p for p, o in self.base.predicate_objects(s) if (s, p, o) not in self.removed}
+            self._predicates[s] = out
         return out
 
     def has_object_of(self, o: Node, p: Node) -> bool:
@@ -128,7 +145,7 @@ class Validator:
             for s in kb.subjects(RDF.type, t)
         }
         self._supers: dict[Node, set[Node]] = {}
-        self.targeting = {p for r in self.rules for p in r.subjects_of + r.objects_of}
+        self._relevant = [(r, r.predicates) for r in self.rules]
 
     # ------------------------------------------------------------------ compiling the shapes
     def _compile(self, g: Graph, shape: Node) -> NodeRule:
@@ -181,17 +198,21 @@ class Validator:
 
     # ------------------------------------------------------------------ checking a change
     def check(self, view: DataView, added: Iterable[Triple], removed: Iterable[Triple] = ()) -> list[Violation]:
+        """Violations of the change. A node is checked against the rules that the changed triples at it can
+        affect; when a node's type changes, the nodes pointing at it are checked too (their sh:class)."""
         added = list(added)
         violations = self.check_vocabulary(added)
-        focus: set[Node] = set()
-        for s, _p, o in list(added) + list(removed):
-            focus.add(s)
+        changed: dict[Node, set[Node]] = defaultdict(set)  # node -> predicates changed at it
+        for s, p, o in list(added) + list(removed):
+            changed[s].add(p)
             if not isinstance(o, Literal):
-                focus.add(o)
-        for n in list(focus):
-            focus |= view.referrers(n)
-        for node in focus:
-            violations += self.check_node(view, node)
+                changed[o].add(p)
+        for n in [n for n, ps in changed.items() if RDF.type in ps]:
+            for r in view.referrers(n):
+                changed[r].add(RDF.type)
+        for node, preds in changed.items():
+            rules = None if RDF.type in preds else [r for r, rel in self._relevant if rel & preds]
+            violations += self.check_node(view, node, rules)
         return violations
 
     def check_vocabulary(self, triples: Iterable[Triple]) -> list[Violation]:
@@ -204,9 +225,10 @@ class Validator:
                 out.append(Violation(_n(s), "rdf:type", _n(o), "unknown category or class" + _suggest(o, self.classes)))
         return out
 
-    def check_node(self, view: DataView, node: Node) -> list[Violation]:
+    def check_node(self, view: DataView, node: Node, rules: list[NodeRule] | None = None) -> list[Violation]:
+        """Violations at one node, of the given rules (default: all)."""
         out: list[Violation] = []
-        for rule in self.rules:
+        for rule in self.rules if rules is None else rules:
             if not self._targets(view, rule, node):
                 continue
             if rule.cls is not None and not self.is_instance(view, node, rule.cls):
