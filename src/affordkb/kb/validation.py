@@ -232,7 +232,7 @@ class Validator:
             if not self._targets(view, rule, node):
                 continue
             if rule.cls is not None and not self.is_instance(view, node, rule.cls):
-                why = rule.message or f"must be a {shorten(str(rule.cls))}"
+                why = rule.message or f"must be an instance of {shorten(str(rule.cls))}"
                 out.append(Violation(_n(node), None, None, why, rule.name))
             for pr in rule.properties:
                 out += self._check_property(view, rule, pr, node)
@@ -266,7 +266,7 @@ class Validator:
                 bad(v, f"is not a well-formed {shorten(str(pr.datatype))}")
                 continue
             if pr.cls is not None and not self.is_instance(view, v, pr.cls):
-                bad(v, f"is not a {shorten(str(pr.cls))}")
+                bad(v, f"is not an instance of {shorten(str(pr.cls))}")
             if pr.node_kind is not None and not _has_kind(v, pr.node_kind):
                 bad(v, f"is not of node kind {shorten(str(pr.node_kind))}")
             if pr.allowed is not None and v not in pr.allowed:
