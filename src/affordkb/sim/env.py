@@ -1,0 +1,210 @@
+"""The robosuite environment: a Panda at a table with the objects of a :class:`SceneLayout`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from robosuite.controllers import load_composite_controller_config
+from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
+from robosuite.models.arenas import TableArena
+from robosuite.models.tasks import ManipulationTask
+
+from affordkb.sim.objects.mjcf import PartObject
+from affordkb.sim.params import SimParams, default_params
+from affordkb.sim.scene import SceneLayout
+
+DEFAULT_CAMERAS = ("agentview", "frontview", "birdview")
+
+
+def absolute_osc_config() -> dict:
+    """Panda OSC_POSE taking absolute world-frame poses (see DESIGN.md: delta mode never corrects sag)."""
+    cfg = load_composite_controller_config(controller="BASIC", robot="Panda")
+    arm = cfg["body_parts"]["right"]
+    arm["input_type"] = "absolute"
+    arm["input_ref_frame"] = "world"
+    return cfg
+
+
+@dataclass(frozen=True)
+class GeomLabel:
+    """Which object and part a MuJoCo geom belongs to (ids start at 1; 0 is background)."""
+
+    object_id: int
+    part_id: int
+    object: str
+    part: str
+
+
+class AffordEnv(ManipulationEnv):
+    """A single Panda facing a table, with part-annotated objects and fixtures from a layout.
+
+    Args:
+        layout: Models and initial poses.
+        params: Simulation parameters (default: packaged ``params.json``).
+        camera_names: Cameras to keep ready for offscreen rendering (rendered only when asked).
+        msaa_samples: Offscreen multisampling. 0 (default) keeps depth and segmentation exact per
+            pixel; multisampling blends depth across object edges into points that lie on neither.
+        **kwargs: Passed to robosuite's ``ManipulationEnv``.
+    """
+
+    def __init__(self, layout: SceneLayout, params: SimParams | None = None,
+                 camera_names: tuple[str, ...] = DEFAULT_CAMERAS, msaa_samples: int = 0, **kwargs):
+        self.layout = layout
+        self.msaa_samples = msaa_samples
+        self.params = params or default_params()
+        self.objects: dict[str, PartObject] = {}
+        defaults = dict(
+            robots="Panda",
+            controller_configs=absolute_osc_config(),
+            gripper_types="default",
+            initialization_noise=None,
+            use_camera_obs=False,
+            has_renderer=False,
+            has_offscreen_renderer=True,
+            render_camera=None,
+            control_freq=self.params.control.freq,
+            lite_physics=True,
+            horizon=10**9,
+            ignore_done=True,
+            hard_reset=False,  # keep one compiled model; resets then restore layout qpos exactly
+            camera_names=list(camera_names),
+            renderer="mujoco",
+            seed=layout.seed,
+        )
+        defaults.update(kwargs)
+        super().__init__(**defaults)
+
+    # -- robosuite hooks ----------------------------------------------------------------------------
+    def _load_model(self) -> None:
+        super()._load_model()
+        t = self.params.table
+        robot = self.robots[0].robot_model
+        robot.set_base_xpos(robot.base_xpos_offset["table"](t.full_size[0]))
+        arena = TableArena(table_full_size=t.full_size, table_friction=t.friction,
+                           table_offset=np.array(t.offset))
+        arena.set_origin([0, 0, 0])
+        self.objects = {}
+        for m in self.layout.models:
+            obj = PartObject(m, self.params)
+            if not m.movable:  # fixtures are welded where the layout puts them
+                pl = self.layout.placement(m.name)
+                obj.get_obj().set("pos", " ".join(map(str, pl.pos)))
+                obj.get_obj().set("quat", " ".join(map(str, pl.quat)))
+            self.objects[m.name] = obj
+        self.model = ManipulationTask(
+            mujoco_arena=arena,
+            mujoco_robots=[robot],
+            mujoco_objects=list(self.objects.values()),
+        )
+
+    def _initialize_sim(self, xml_string=None) -> None:
+        super()._initialize_sim(xml_string)
+        # Read when the offscreen context is created, which robosuite does after this.
+        self.sim.model.vis.quality.offsamples = self.msaa_samples
+
+    def _setup_references(self) -> None:
+        super()._setup_references()
+        m = self.sim.model
+        self.body_ids = {n: m.body_name2id(o.root_body) for n, o in self.objects.items()}
+        self.geom_labels: dict[int, GeomLabel] = {}
+        self.part_ids: dict[tuple[str, str], int] = {}
+        self.object_ids: dict[str, int] = {}
+        self.object_geom_ids: dict[str, np.ndarray] = {}
+        pid = 0
+        for oid, (name, obj) in enumerate(self.objects.items(), start=1):
+            self.object_ids[name] = oid
+            contact = []
+            for part in obj.model.parts:
+                pid += 1
+                self.part_ids[(name, part.name)] = pid
+                for visual in (False, True):
+                    for g in obj.part_geoms(part.name, visual=visual):
+                        gid = m.geom_name2id(g)
+                        self.geom_labels[gid] = GeomLabel(oid, pid, name, part.name)
+                        if not visual:
+                            contact.append(gid)
+            self.object_geom_ids[name] = np.array(contact, dtype=int)
+        # Lookup arrays for segmentation: geom id -> object id / part id (0 = not an object).
+        self.geom_to_object = np.zeros(m.ngeom + 1, dtype=np.int32)
+        self.geom_to_part = np.zeros(m.ngeom + 1, dtype=np.int32)
+        for gid, lab in self.geom_labels.items():
+            self.geom_to_object[gid] = lab.object_id
+            self.geom_to_part[gid] = lab.part_id
+
+    def _reset_internal(self) -> None:
+        super()._reset_internal()
+        for pl in self.layout.placements:
+            obj = self.objects[pl.name]
+            if obj.free_joint is not None:
+                self.sim.data.set_joint_qpos(obj.free_joint, np.concatenate([pl.pos, pl.quat]))
+                self.sim.data.set_joint_qvel(obj.free_joint, np.zeros(6))
+        self.sim.forward()
+
+    def reward(self, action=None) -> float:
+        return 0.0
+
+    def _check_success(self) -> bool:
+        return False
+
+    # -- convenience ----------------------------------------------------------------------------------
+    @property
+    def gripper(self):
+        return self.robots[0].gripper["right"]
+
+    def object_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position and (w, x, y, z) quaternion of an object's root body."""
+        bid = self.body_ids[name]
+        return self.sim.data.body_xpos[bid].copy(), self.sim.data.body_xquat[bid].copy()
+
+    def object_pose_matrix(self, name: str) -> np.ndarray:
+        bid = self.body_ids[name]
+        t = np.eye(4)
+        t[:3, :3] = self.sim.data.body_xmat[bid].reshape(3, 3)
+        t[:3, 3] = self.sim.data.body_xpos[bid]
+        return t
+
+    def body_pose_matrix(self, obj: str, body: str = "main") -> np.ndarray:
+        bid = self.sim.model.body_name2id(self.objects[obj].body_name(body))
+        t = np.eye(4)
+        t[:3, :3] = self.sim.data.body_xmat[bid].reshape(3, 3)
+        t[:3, 3] = self.sim.data.body_xpos[bid]
+        return t
+
+    def joint_position(self, obj: str, body: str) -> float:
+        return float(self.sim.data.get_joint_qpos(self.objects[obj].joint_of(body)))
+
+    def set_joint_position(self, obj: str, body: str, q: float) -> None:
+        self.sim.data.set_joint_qpos(self.objects[obj].joint_of(body), q)
+        self.sim.forward()
+
+    def part_world_point(self, obj: str, part: str) -> np.ndarray:
+        """Mean of the world positions of a part's geoms (a handy grasp target)."""
+        ids = [self.sim.model.geom_name2id(g) for g in self.objects[obj].part_geoms(part)]
+        return self.sim.data.geom_xpos[ids].mean(axis=0)
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far (name -> count), e.g. contact buffer full or bad qacc."""
+        import mujoco
+
+        out = {}
+        for i in range(len(mujoco.mjtWarning.__members__) - 1):
+            n = int(self.sim.data.warning[i].number)
+            if n:
+                out[mujoco.mjtWarning(i).name] = n
+        return out
+
+    def settle(self, steps: int | None = None) -> None:
+        """Lets objects come to rest with the arm holding its pose and the gripper open."""
+        from affordkb.sim.skills import hold_action
+
+        a = hold_action(self)
+        for _ in range(steps or self.params.scene.settle_steps):
+            self.step(a)
+
+
+def make_env(layout: SceneLayout, params: SimParams | None = None, **kwargs) -> AffordEnv:
+    """Builds the environment and resets it to the layout's initial state."""
+    env = AffordEnv(layout, params=params, **kwargs)
+    env.reset()
+    return env

@@ -1,0 +1,511 @@
+"""Panda skills over OSC_POSE with absolute world-frame poses at the control rate (20 Hz).
+
+Every skill returns an :class:`Outcome` and calls the optional step callback after each control step
+(the execution monitor hooks in there; a callback that returns True stops the skill). Poses are of
+robosuite's grip site: the approach axis is the site's z axis, the fingers close along its x axis.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from affordkb.sim import arm, measure
+from affordkb.sim.params import ControlParams
+
+OPEN, CLOSE = -1.0, 1.0
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A gripper pose in the world frame: grip-site position and rotation matrix."""
+
+    pos: np.ndarray
+    rot: np.ndarray
+
+    @property
+    def approach(self) -> np.ndarray:
+        return self.rot[:, 2]
+
+    @property
+    def closing(self) -> np.ndarray:
+        return self.rot[:, 0]
+
+    def shifted(self, offset) -> Pose:
+        return Pose(np.asarray(self.pos, dtype=float) + np.asarray(offset, dtype=float), self.rot)
+
+
+def grasp_pose(pos, approach, closing) -> Pose:
+    """A gripper pose from its position, approach direction and finger-closing direction (world frame)."""
+    z = np.asarray(approach, dtype=float)
+    z = z / np.linalg.norm(z)
+    x = np.asarray(closing, dtype=float)
+    x = x - z * (x @ z)  # make the closing axis orthogonal to the approach
+    x = x / np.linalg.norm(x)
+    return Pose(np.asarray(pos, dtype=float), np.column_stack([x, np.cross(z, x), z]))
+
+
+def top_down(pos, yaw: float = 0.0) -> Pose:
+    """Gripper pointing down, fingers closing along the world direction (-sin yaw, cos yaw, 0).
+
+    yaw 0 is the home pose's orientation without its ~7 degree tilt (fingers close along world y).
+    """
+    return grasp_pose(pos, (0.0, 0.0, -1.0), (-np.sin(yaw), np.cos(yaw), 0.0))
+
+
+def flipped(pose: Pose) -> Pose:
+    """The same grasp turned 180 degrees about its approach axis (equivalent for two symmetric fingers)."""
+    return Pose(pose.pos, pose.rot @ np.diag([-1.0, -1.0, 1.0]))
+
+
+class Reason(str, enum.Enum):
+    """Why a skill ended."""
+
+    OK = "ok"
+    UNREACHED = "pose not reached in time"
+    NO_GRASP = "fingers closed without holding the object"
+    LOST_GRASP = "object slipped out of the hand"
+    NOT_MOVED = "the joint did not reach its target"
+    NO_IK = "no arm configuration reaches the pose"
+    ABORTED = "stopped by the step callback"
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Result of a skill: success or the reason it failed, with the control steps it took."""
+
+    skill: str
+    reason: Reason = Reason.OK
+    steps: int = 0
+    detail: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.reason is Reason.OK
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+StepCallback = Callable[["Skills", str], bool | None]
+
+
+def _rotvec(rot: np.ndarray) -> np.ndarray:
+    return Rotation.from_matrix(rot).as_rotvec()
+
+
+def hold_action(env) -> np.ndarray:
+    """An action that holds the arm where it is (absolute pose = measured pose) with the gripper open."""
+    c = env.robots[0].composite_controller.part_controllers["right"]
+    c.update(force=True)
+    return np.concatenate([c.ref_pos, _rotvec(c.ref_ori_mat), [OPEN]])
+
+
+class Skills:
+    """Skills of one Panda in an :class:`~affordkb.sim.env.AffordEnv`.
+
+    Args:
+        env: The environment.
+        callback: Called as ``callback(skills, skill_name)`` after every control step; return True to stop.
+        params: Control parameters (default: the environment's).
+    """
+
+    def __init__(self, env, callback: StepCallback | None = None, params: ControlParams | None = None):
+        self.env = env
+        self.callback = callback
+        self.p = params or env.params.control
+        self.steps = 0
+        self.grip = OPEN
+        self._ctrl = env.robots[0].composite_controller.part_controllers["right"]
+        self._site = env.sim.model.site_name2id(self._ctrl.ref_name)
+        self._cmd = self.current_pose()
+        self._v = self.p.max_linear_speed / self.p.freq
+        self._w = self.p.max_angular_speed / self.p.freq
+
+    # -- state ----------------------------------------------------------------------------------------
+    def current_pose(self) -> Pose:
+        """The measured grip-site pose."""
+        d = self.env.sim.data
+        return Pose(d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy())
+
+    def resync(self) -> None:
+        """Takes the measured pose as the commanded one (after an external reset)."""
+        self._cmd = self.current_pose()
+
+    # -- one control step ------------------------------------------------------------------------------
+    def _step(self, pose: Pose, skill: str) -> bool:
+        """Sends one absolute command; True when the callback asks to stop."""
+        action = np.empty(7)
+        action[:3] = pose.pos
+        action[3:6] = _rotvec(pose.rot)
+        action[6] = self.grip
+        self.env.step(action)
+        self.steps += 1
+        return bool(self.callback(self, skill)) if self.callback is not None else False
+
+    def _errors(self, target: Pose) -> tuple[float, float]:
+        cur = self.current_pose()
+        dp = float(np.linalg.norm(cur.pos - target.pos))
+        da = float(np.linalg.norm(_rotvec(target.rot @ cur.rot.T)))
+        return dp, da
+
+    # -- motion ------------------------------------------------------------------------------------------
+    def move_to(self, target: Pose, *, skill: str = "move_to", speed: float = 1.0, pos_tol: float | None = None,
+                hold_steps: int | None = None) -> Outcome:
+        """Moves the grip site to a pose along a straight line (slerp for rotation), then holds it.
+
+        Args:
+            target: Goal pose (world frame); orientation is always commanded.
+            skill: Name reported to the callback and in the outcome.
+            speed: Fraction of the configured maximum speeds.
+            pos_tol: Position tolerance (m); default from the parameters.
+            hold_steps: Steps allowed after the path to come within tolerance.
+        """
+        start = self._cmd
+        dp = np.linalg.norm(target.pos - start.pos)
+        rel = Rotation.from_matrix(target.rot @ start.rot.T)
+        da = np.linalg.norm(rel.as_rotvec())
+        n = max(1, int(np.ceil(max(dp / (self._v * speed), da / (self._w * speed)))))
+        rv = rel.as_rotvec()
+        steps0 = self.steps
+        for i in range(1, n + 1):
+            s = i / n
+            pose = Pose(start.pos + s * (target.pos - start.pos), Rotation.from_rotvec(s * rv).as_matrix() @ start.rot)
+            self._cmd = pose
+            if self._step(pose, skill):
+                return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        pos_tol = self.p.pos_tolerance if pos_tol is None else pos_tol
+        rot_tol = np.radians(self.p.rot_tolerance_deg)
+        for _ in range(self.p.settle_steps if hold_steps is None else hold_steps):
+            ep, ea = self._errors(target)
+            if ep <= pos_tol and ea <= rot_tol:
+                return Outcome(skill, Reason.OK, self.steps - steps0, {"pos_error": ep, "rot_error": ea})
+            if self._step(target, skill):
+                return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        ep, ea = self._errors(target)
+        ok = ep <= pos_tol and ea <= rot_tol
+        return Outcome(skill, Reason.OK if ok else Reason.UNREACHED, self.steps - steps0,
+                       {"pos_error": ep, "rot_error": ea})
+
+    def _gripper(self, value: float, steps: int, skill: str) -> Outcome:
+        self.grip = value
+        steps0 = self.steps
+        for _ in range(steps):
+            if self._step(self._cmd, skill):
+                return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        return Outcome(skill, Reason.OK, self.steps - steps0)
+
+    def reconfigure(self, target: Pose, skill: str = "reconfigure") -> Outcome:
+        """Changes the arm's configuration in joint space so that the hand is at ``target``.
+
+        Needed before orientations the home configuration cannot rotate into under OSC (a horizontal
+        hand). The OSC null-space posture is moved to the new configuration so it is kept.
+        """
+        q = arm.solve_ik(self.env, target.pos, target.rot)
+        if q is None:
+            return Outcome(skill, Reason.NO_IK)
+        steps0 = self.steps
+        aborted = {"flag": False}
+
+        def on_step() -> bool:
+            self.steps += 1
+            stop = bool(self.callback(self, skill)) if self.callback is not None else False
+            aborted["flag"] = stop
+            return stop
+
+        arm.move_joints(self.env, q, on_step=on_step)
+        self._ctrl.update_initial_joints(q)
+        self._cmd = self.current_pose()
+        if aborted["flag"]:
+            return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        # Judged in task space: OSC takes over from here and removes what is left.
+        ep, ea = self._errors(target)
+        ok = ep <= 2 * self.p.pos_tolerance and ea <= np.radians(2 * self.p.rot_tolerance_deg)
+        return Outcome(skill, Reason.OK if ok else Reason.UNREACHED, self.steps - steps0,
+                       {"q": q, "pos_error": ep, "rot_error": ea})
+
+    def pregrasp(self, grasp: Pose, standoff: float | None = None) -> Outcome:
+        """Goes to the grasp pose backed off along the approach axis, gripper open."""
+        self.grip = OPEN
+        d = self.p.pregrasp_standoff if standoff is None else standoff
+        return self.move_to(grasp.shifted(-d * grasp.approach), skill="pregrasp")
+
+    def approach(self, grasp: Pose) -> Outcome:
+        """Moves straight along the approach axis to the grasp pose (at reduced speed)."""
+        return self.move_to(grasp, skill="approach", speed=0.4, hold_steps=2 * self.p.settle_steps)
+
+    def close(self, obj: str | None = None) -> Outcome:
+        """Closes the fingers; with ``obj`` given, succeeds only if both pads then touch it."""
+        out = self._gripper(CLOSE, self.p.gripper_close_steps, "close")
+        if not out.ok or obj is None:
+            return out
+        if not measure.grasp_held(self.env, obj):
+            return Outcome("close", Reason.NO_GRASP, out.steps)
+        return Outcome("close", Reason.OK, out.steps, {"grip_force": measure.grip_force(self.env, obj)})
+
+    def release(self) -> Outcome:
+        return self._gripper(OPEN, self.p.gripper_open_steps, "release")
+
+    def _carry(self, target: Pose, obj: str | None, skill: str, speed: float = 0.6) -> Outcome:
+        """Moves while holding ``obj``; fails with LOST_GRASP if the object leaves the hand."""
+        tracker = measure.SlipTracker(self.env, obj) if obj is not None else None
+        lost = {"flag": False}
+        user_cb = self.callback
+
+        def watch(sk: Skills, name: str) -> bool | None:
+            if tracker is not None:
+                tracker.update()
+                if not measure.grasp_held(self.env, obj):
+                    lost["flag"] = True
+                    return True
+            return user_cb(sk, name) if user_cb is not None else None
+
+        self.callback = watch
+        try:
+            out = self.move_to(target, skill=skill, speed=speed, pos_tol=0.02, hold_steps=10)
+        finally:
+            self.callback = user_cb
+        detail = dict(out.detail)
+        if tracker is not None:
+            detail["slip"] = tracker.result()
+        if lost["flag"]:
+            return Outcome(skill, Reason.LOST_GRASP, out.steps, detail)
+        if out.reason is Reason.UNREACHED:
+            # Payload sag under a compliant OSC leaves a small error; holding the object is what counts.
+            return Outcome(skill, Reason.OK, out.steps, detail)
+        return Outcome(skill, out.reason, out.steps, detail)
+
+    def lift(self, obj: str | None = None, height: float | None = None) -> Outcome:
+        """Lifts straight up by ``height`` (default from the parameters), checking the grasp holds."""
+        h = self.p.lift_height if height is None else height
+        return self._carry(self._cmd.shifted((0, 0, h)), obj, "lift")
+
+    def transport(self, target: Pose, obj: str | None = None) -> Outcome:
+        """Carries the held object to a gripper pose."""
+        return self._carry(target, obj, "transport")
+
+    def place(self, target: Pose, obj: str | None = None, above: float = 0.05) -> Outcome:
+        """Carries to ``above`` over the target gripper pose, lowers onto it, and lets go."""
+        out = self._carry(target.shifted((0, 0, above)), obj, "place")
+        if not out.ok:
+            return out
+        down = self.move_to(target, skill="place", speed=0.3, pos_tol=0.015, hold_steps=10)
+        rel = self.release()
+        return Outcome("place", Reason.OK if rel.ok else rel.reason, out.steps + down.steps + rel.steps, out.detail)
+
+    def hand_for_object(self, obj: str, pos, yaw: float | None = None) -> Pose:
+        """The hand pose that puts the held object's origin (its bottom centre) at ``pos``.
+
+        Uses the hand-object transform as it is now, so what the grasp did to the object is kept;
+        ``yaw`` turns the object about the vertical (default: as it is).
+        """
+        hand = self.current_pose()
+        t_hand = np.eye(4)
+        t_hand[:3, :3], t_hand[:3, 3] = hand.rot, hand.pos
+        rel = np.linalg.inv(t_hand) @ self.env.object_pose_matrix(obj)  # object in the hand frame
+        t_obj = self.env.object_pose_matrix(obj)
+        if yaw is not None:
+            cur = np.arctan2(t_obj[1, 0], t_obj[0, 0])
+            t_obj[:3, :3] = Rotation.from_euler("z", yaw - cur).as_matrix() @ t_obj[:3, :3]
+        t_obj[:3, 3] = pos
+        t_new = t_obj @ np.linalg.inv(rel)
+        return Pose(t_new[:3, 3], t_new[:3, :3])
+
+    def place_object(self, obj: str, pos, yaw: float | None = None, clearance: float | None = None) -> Outcome:
+        """Carries the held object over ``pos`` (world position for its bottom centre), lowers it there
+        with ``clearance`` to spare, and lets go. Use it to put an object on a support or into a container."""
+        c = self.p.place_clearance if clearance is None else clearance
+        target = self.hand_for_object(obj, np.asarray(pos, dtype=float) + [0.0, 0.0, c], yaw)
+        return self.place(target, obj)
+
+    def put_in(self, obj: str, host: str, region: str | None = None, clearance: float | None = None) -> Outcome:
+        """Puts the held object into a container's or fixture's region (at the region's floor centre)."""
+        model = self.env.objects[host].model
+        if not model.regions:
+            raise ValueError(f"{host} ({model.category}) has no region to put things in")
+        reg = model.region(region) if region else model.regions[0]
+        t = self.env.body_pose_matrix(host, reg.body)
+        floor = np.array([(reg.lo[0] + reg.hi[0]) / 2, (reg.lo[1] + reg.hi[1]) / 2, reg.lo[2]])
+        return self.place_object(obj, t[:3, :3] @ floor + t[:3, 3], clearance=clearance)
+
+    def retreat(self, distance: float | None = None) -> Outcome:
+        """Backs off along the approach axis."""
+        d = self.p.retreat_distance if distance is None else distance
+        return self.move_to(self._cmd.shifted(-d * self._cmd.approach), skill="retreat", pos_tol=0.02)
+
+    # -- composites ---------------------------------------------------------------------------------------
+    def nearest(self, grasp: Pose) -> Pose:
+        """The grasp or its 180-degree twin, whichever needs less wrist rotation from the current command.
+
+        For a hand pointing down, a turn about the vertical is mostly joint 7's: a twin that would
+        drive joint 7 past its limit is not taken.
+        """
+        alt = flipped(grasp)
+        angle = lambda p: np.linalg.norm(_rotvec(p.rot @ self._cmd.rot.T))  # noqa: E731
+        order = sorted((grasp, alt), key=angle)
+        if grasp.approach[2] < -0.7 and self._cmd.approach[2] < -0.7:
+            m, d = self.env.sim.model, self.env.sim.data
+            j7 = self.env.robots[0]._ref_arm_joint_indexes[-1]
+            q7 = d.qpos[self.env.robots[0]._ref_arm_joint_pos_indexes[-1]]
+            lo, hi = m.jnt_range[j7] + np.array([0.15, -0.15])
+            for cand in order:
+                # Signed turn about the world vertical; the hand's z points down, so joint 7 turns the other way.
+                turn = _rotvec(cand.rot @ self._cmd.rot.T)[2]
+                if lo <= q7 - turn <= hi:
+                    return cand
+        return order[0]
+
+    def pick(self, obj: str, grasp: Pose, lift_height: float | None = None, plan_arm: bool | None = None) -> Outcome:
+        """[reconfigure] -> pregrasp -> approach -> close -> lift; the first failure's outcome is returned.
+
+        Args:
+            obj: The object to pick.
+            grasp: Grip-site pose at the grasp; used as given or turned 180 degrees about its approach,
+                whichever is nearer.
+            lift_height: Lift distance (default from the parameters).
+            plan_arm: Move the arm by IK to the pre-grasp configuration first. Default: when the approach
+                is more than 45 degrees from straight down (the home configuration cannot rotate there).
+        """
+        grasp = self.nearest(grasp)
+        if plan_arm is None:
+            plan_arm = float(grasp.approach @ np.array([0.0, 0.0, -1.0])) < np.cos(np.radians(45))
+        standoff = self.p.pregrasp_standoff
+        steps0 = self.steps
+        if plan_arm:
+            out = self.reconfigure(grasp.shifted(-standoff * grasp.approach))
+            # An inexact joint move is fine: the pre-grasp under OSC judges the pose.
+            if out.reason in (Reason.NO_IK, Reason.ABORTED):
+                return Outcome("pick", out.reason, self.steps - steps0, {"failed": out.skill})
+        for step in (lambda: self.pregrasp(grasp), lambda: self.approach(grasp), lambda: self.close(obj),
+                     lambda: self.lift(obj, lift_height)):
+            out = step()
+            if not out.ok:
+                return Outcome("pick", out.reason, self.steps - steps0, {"failed": out.skill, **out.detail})
+        return Outcome("pick", Reason.OK, self.steps - steps0, out.detail)
+
+    def handle_grasp(self, fixture: str, body: str) -> Pose:
+        """A top-down grasp of a fixture's handle bar (the handle part's first primitive).
+
+        The fingers close along the front's normal, so pulling and pushing press on the bar instead of
+        relying on friction: a vertical bar (door) is taken at its free upper end, a horizontal bar
+        (drawer) at its middle.
+        """
+        env = self.env
+        obj = env.objects[fixture]
+        gid = env.sim.model.geom_name2id(obj.part_geoms("handle")[0])
+        centre = env.sim.data.geom_xpos[gid].copy()
+        half_z = obj.model.part("handle").primitives[0].size[2]
+        t_body = env.body_pose_matrix(fixture, body)
+        if obj.model.body(body).joint.kind == "hinge":
+            grip_depth = min(0.03, half_z)
+            return grasp_pose(centre + np.array([0, 0, half_z - grip_depth]), (0, 0, -1), t_body[:3, 0])
+        return grasp_pose(centre, (0, 0, -1), t_body[:3, 0])
+
+    def _move_joint(self, fixture: str, body: str, target_q: float, skill: str) -> Outcome:
+        """Grasps the handle, drags it along the joint's path to ``target_q``, lets go and backs off."""
+        env = self.env
+        joint = env.objects[fixture].model.body(body).joint
+        steps0 = self.steps
+        grasp = self.nearest(self.handle_grasp(fixture, body))
+        for step in (lambda: self.pregrasp(grasp, 0.08), lambda: self.approach(grasp), lambda: self.close()):
+            out = step()
+            if not out.ok:
+                return Outcome(skill, out.reason, self.steps - steps0, {"failed": out.skill})
+        q0 = env.joint_position(fixture, body)
+        t_body = env.body_pose_matrix(fixture, body)
+        pivot = t_body[:3, 3] + t_body[:3, :3] @ np.asarray(joint.pos)
+        axis = t_body[:3, :3] @ np.asarray(joint.axis)
+        hinge = joint.kind == "hinge"
+        # A fifth of the free-space speed: the hand drags a fixture through a compliant grasp.
+        n = max(1, int(np.ceil(abs(target_q - q0) / (0.2 * (self._w if hinge else self._v)))))
+        for i in range(1, n + 1):
+            dq = (target_q - q0) * i / n
+            if hinge:
+                r = Rotation.from_rotvec(axis * dq).as_matrix()
+                pose = Pose(pivot + r @ (grasp.pos - pivot), r @ grasp.rot)
+            else:
+                pose = grasp.shifted(axis * dq)
+            self._cmd = pose
+            if self._step(pose, skill):
+                return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        # Hold the end pose until the joint gets there: the compliant arm lags the path.
+        for _ in range(self.p.settle_steps):
+            if abs(env.joint_position(fixture, body) - target_q) < (0.03 if hinge else 0.005):
+                break
+            if self._step(self._cmd, skill):
+                return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        self.release()
+        self.move_to(self._cmd.shifted((0, 0, 0.08)), skill="retreat", pos_tol=0.02)
+        q = env.joint_position(fixture, body)
+        reached = abs(q - target_q) <= (0.15 if hinge else 0.02)
+        return Outcome(skill, Reason.OK if reached else Reason.NOT_MOVED, self.steps - steps0, {"q": q, "q0": q0})
+
+    def open_door(self, fixture: str, angle: float = 0.85) -> Outcome:
+        """Opens a hinged door (body "door") to ``angle`` rad by pulling its handle along the arc."""
+        return self._move_joint(fixture, "door", angle, "open_door")
+
+    def close_door(self, fixture: str, push_at: float = 0.75) -> Outcome:
+        """Closes a hinged door by pushing its outer face with the closed hand.
+
+        Pushing at ``push_at`` of the door's width from the hinge keeps the hand farther from the
+        robot's base than the handle would, where a folded arm tracks the arc poorly.
+        """
+        env = self.env
+        skill = "close_door"
+        model = env.objects[fixture].model
+        joint = model.body("door").joint
+        panel = model.part("door").primitives[0]
+        width, half_t, half_h = 2 * panel.size[1], panel.size[0], panel.size[2]
+        steps0 = self.steps
+        t_body = env.body_pose_matrix(fixture, "door")
+        pivot = t_body[:3, 3] + t_body[:3, :3] @ np.asarray(joint.pos)
+        axis = t_body[:3, :3] @ np.asarray(joint.axis)
+        q0 = env.joint_position(fixture, "door")
+        # Contact point on the outer face (door frame: -x out, +y away from the hinge), fingertips a few
+        # cm under the top edge so the hand stays above the door.
+        local = np.array([panel.pos[0] - half_t, push_at * width, panel.pos[2] + half_h - 0.045])
+        finger_clear = 0.012  # half the closed fingers' thickness along the push, and a little more
+
+        def hand_at(q: float, back: float) -> Pose:
+            r = Rotation.from_rotvec(axis * (q - q0)).as_matrix()
+            normal = r @ -t_body[:3, 0]
+            point = pivot + r @ (t_body[:3, :3] @ local + t_body[:3, 3] - pivot)
+            return grasp_pose(point + normal * (finger_clear + back), (0, 0, -1), r @ t_body[:3, 1])
+
+        self.grip = CLOSE
+        start = self.nearest(hand_at(q0, 0.04))
+        flip = not np.allclose(start.rot, hand_at(q0, 0.04).rot)
+        for out in (self.move_to(start.shifted((0, 0, 0.06)), skill=skill, pos_tol=0.015),
+                    self.move_to(start, skill=skill, pos_tol=0.01)):
+            if not out.ok:
+                return Outcome(skill, out.reason, self.steps - steps0, {"failed": "reach door"})
+        n = max(1, int(np.ceil(abs(q0) / (0.2 * self._w))))
+        for i in range(1, n + 1):
+            # Aim a little past the face so the push keeps contact through the arm's lag.
+            pose = hand_at(q0 * (1 - i / n), -0.01)
+            pose = flipped(pose) if flip else pose
+            self._cmd = pose
+            if self._step(pose, skill):
+                return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        for _ in range(self.p.settle_steps):
+            if abs(env.joint_position(fixture, "door")) < joint.closed_below / 2:
+                break
+            if self._step(self._cmd, skill):
+                return Outcome(skill, Reason.ABORTED, self.steps - steps0)
+        back = self._cmd.shifted(-(t_body[:3, 0]) * -0.06)  # straight back out, away from the face
+        self.move_to(back.shifted((0, 0, 0.06)), skill="retreat", pos_tol=0.02)
+        self.grip = OPEN
+        q = env.joint_position(fixture, "door")
+        ok = abs(q) <= joint.closed_below
+        return Outcome(skill, Reason.OK if ok else Reason.NOT_MOVED, self.steps - steps0, {"q": q, "q0": q0})
+
+    def open_drawer(self, fixture: str, distance: float = 0.15) -> Outcome:
+        """Pulls a drawer (body "drawer") out by ``distance`` m."""
+        return self._move_joint(fixture, "drawer", distance, "open_drawer")
+
+    def close_drawer(self, fixture: str) -> Outcome:
+        return self._move_joint(fixture, "drawer", 0.0, "close_drawer")
