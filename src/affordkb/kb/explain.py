@@ -9,6 +9,8 @@ from rdflib import Literal, URIRef
 from affordkb.kb.namespace import shorten
 from affordkb.kb.terms import Term
 
+_INFIX = {":": ":", "-": "-", ",": ", ", "=": " = ", "==": " == ", "@>=": " @>= ", ">": " > ", "<": " < "}
+
 
 def show(value: Any) -> str:
     """A value as a user reads it: akb:mug0, 0.85, risk(akb:cup1, 0.85, 0.8)."""
@@ -19,9 +21,14 @@ def show(value: Any) -> str:
     if isinstance(value, Term):
         if value.name == "^^" and len(value.args) == 2:
             return show(value.args[0])
-        if value.name == ":" and len(value.args) == 2:
-            return f"{show(value.args[0])}:{show(value.args[1])}"
+        if value.name in _INFIX and len(value.args) == 2:
+            a, b = (show(x) for x in value.args)
+            return f"({a}, {b})" if value.name == "," else f"{a}{_INFIX[value.name]}{b}"
+        if value.name in ("\\+",) and len(value.args) == 1:
+            return f"\\+ {show(value.args[0])}"
         return f"{value.name}({', '.join(show(a) for a in value.args)})"
+    if isinstance(value, bool):
+        return "true" if value else "false"
     if isinstance(value, list):
         return "[" + ", ".join(show(v) for v in value) + "]"
     if isinstance(value, float):

@@ -1,0 +1,75 @@
+"""Category knowledge of kb/objects.ttl read from Python (perception's priors), with subclass inheritance."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+from rdflib import RDFS, Graph, URIRef
+
+from affordkb.kb.namespace import AKB
+
+
+class CategoryKnowledge:
+    """What kb/objects.ttl says of a category, inherited along rdfs:subClassOf (a WineBottle is a Bottle)."""
+
+    def __init__(self, kb: Graph) -> None:
+        self.kb = kb
+
+    @lru_cache(maxsize=512)  # noqa: B019 - one instance per process; the knowledge does not change
+    def lineage(self, cls: URIRef) -> tuple[URIRef, ...]:
+        """cls and its superclasses, nearest first."""
+        out, frontier = [cls], [cls]
+        while frontier:
+            nxt = []
+            for c in frontier:
+                for sup in self.kb.objects(c, RDFS.subClassOf):
+                    if isinstance(sup, URIRef) and sup not in out:
+                        out.append(sup)
+                        nxt.append(sup)
+            frontier = nxt
+        return tuple(out)
+
+    def is_a(self, cls: URIRef, sup: URIRef) -> bool:
+        return sup in self.lineage(cls)
+
+    def _first(self, cls: URIRef, prop: URIRef):
+        for c in self.lineage(cls):
+            v = self.kb.value(c, prop)
+            if v is not None:
+                return v
+        return None
+
+    def density(self, cls: URIRef) -> float | None:
+        """kg/m^3 of the category's typical material, or None when the KB does not know it."""
+        material = self._first(cls, AKB.typicalMaterial)
+        d = self.kb.value(material, AKB.density) if material is not None else None
+        return float(d.toPython()) if d is not None else None
+
+    def symmetry(self, cls: URIRef) -> URIRef | None:
+        return self._first(cls, AKB.typicalSymmetry)
+
+    def parts(self, cls: URIRef) -> set[URIRef]:
+        return {p for c in self.lineage(cls) for p in self.kb.objects(c, AKB.typicalPart)}
+
+    def object_affordances(self, cls: URIRef) -> set[URIRef]:
+        return {a for c in self.lineage(cls) for a in self.kb.objects(c, AKB.objectAffordance)}
+
+    def part_affordances(self, cls: URIRef, part_cls: URIRef) -> set[URIRef]:
+        out = set()
+        for c in self.lineage(cls):
+            for node in self.kb.objects(c, AKB.partAffordance):
+                pc = self.kb.value(node, AKB.partClass)
+                if pc is not None and self.is_a(part_cls, pc):
+                    out |= set(self.kb.objects(node, AKB.affordance))
+        return out
+
+    def affords(self, cls: URIRef, affordance: URIRef) -> bool:
+        return affordance in self.object_affordances(cls)
+
+    def comment(self, term: URIRef) -> str:
+        c = self.kb.value(term, RDFS.comment)
+        return str(c) if c is not None else ""
+
+    def label(self, term: URIRef) -> str:
+        lab = self.kb.value(term, RDFS.label)
+        return str(lab) if lab is not None else str(term).split("#")[-1]

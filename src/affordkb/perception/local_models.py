@@ -1,0 +1,25 @@
+"""Model weights on disk: where they are and whether they are complete. Nothing here fetches from a hub."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+WEIGHT_FILES = ("model.safetensors", "model.safetensors.index.json",  # what save_pretrained writes, either format
+                "pytorch_model.bin", "pytorch_model.bin.index.json")
+
+
+def local_model_dir(path: str | os.PathLike | None, env: str, what: str, error: type[Exception]) -> Path:
+    """The directory of a saved model: `path`, else the env variable; `error` says what is missing."""
+    chosen = path if path is not None else os.environ.get(env)
+    if not chosen:
+        raise error(f"no {what} weights: set {env} to a local model directory (or pass its path)")
+    d = Path(chosen).expanduser()
+    source = "given path" if path is not None else env
+    if not d.is_dir():
+        raise error(f"{what} weights directory {d} ({source}) does not exist")
+    if not (d / "config.json").is_file():
+        raise error(f"{what} weights directory {d} ({source}) has no config.json")
+    if not any((d / f).is_file() for f in WEIGHT_FILES):
+        raise error(f"{what} weights directory {d} ({source}) has no weights ({' or '.join(WEIGHT_FILES)})")
+    return d

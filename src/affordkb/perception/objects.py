@@ -1,0 +1,106 @@
+"""Objects as perceived: label, category, mask, points, position, extent, parts and centre of mass."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from rdflib import URIRef
+from scipy.spatial import ConvexHull, QhullError
+
+from affordkb.kb.knowledge import CategoryKnowledge
+from affordkb.perception.detectors.base import Detection
+from affordkb.perception.frame import FrameError, RGBDFrame
+
+MIN_POINTS = 8  # fewer points than this give no usable geometry
+
+
+@dataclass
+class Part:
+    name: str          # `mug0_handle`
+    cls: URIRef        # akb:Handle
+    points: np.ndarray
+    lo: np.ndarray     # axis-aligned box, world frame
+    hi: np.ndarray
+
+    @property
+    def centre(self) -> np.ndarray:
+        return (self.lo + self.hi) / 2
+
+
+@dataclass
+class PerceivedObject:
+    """One object of the scene graph, in the world frame.
+
+    `lo`/`hi` bound its points; `centre_of_mass` weighs each part's box by the density of the category's
+    material (uniform density within a part, as the paper assumes).
+    """
+
+    name: str
+    label: str
+    category: URIRef
+    confidence: float
+    mask: np.ndarray
+    box: tuple[int, int, int, int]
+    points: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    parts: list[Part] = field(default_factory=list)
+    centre_of_mass: np.ndarray | None = None
+    mass: float | None = None
+    hull: np.ndarray | None = None  # vertices of the convex hull of the points (for FCL)
+
+    @property
+    def position(self) -> np.ndarray:
+        return (self.lo + self.hi) / 2
+
+    @property
+    def extent(self) -> np.ndarray:
+        return self.hi - self.lo
+
+
+def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know: CategoryKnowledge,
+             part_classes: dict[str, URIRef]) -> PerceivedObject:
+    """Geometry of one detection. Raises FrameError when its mask is empty or has no depth."""
+    if det.mask.shape != frame.shape:
+        raise FrameError(f"mask of {name} has shape {det.mask.shape}, the frame is {frame.shape}")
+    if not det.mask.any():
+        raise FrameError(f"mask of {name} is empty")
+    pts = frame.points(det.mask)
+    if len(pts) < MIN_POINTS:
+        raise FrameError(f"{name} has only {len(pts)} pixels with depth; need {MIN_POINTS}")
+    obj = PerceivedObject(name=name, label=det.label, category=category, confidence=float(det.score),
+                          mask=det.mask, box=det.box or (0, 0, 0, 0), points=pts,
+                          lo=pts.min(axis=0), hi=pts.max(axis=0), hull=convex_hull(pts))
+    for part_name, pmask in det.parts.items():
+        ppts = frame.points(pmask)
+        if len(ppts) >= MIN_POINTS and part_name in part_classes:
+            obj.parts.append(Part(f"{name}_{part_name}", part_classes[part_name], ppts,
+                                  ppts.min(axis=0), ppts.max(axis=0)))
+    obj.mass, obj.centre_of_mass = mass_model(obj, know.density(category))
+    return obj
+
+
+def mass_model(obj: PerceivedObject, density: float | None) -> tuple[float | None, np.ndarray]:
+    """Mass and centre of mass from the parts' boxes (or the object's) at the category's density.
+
+    A camera sees one side, so the box is the visible extent; hollow objects weigh less than a solid box
+    of their material. The centre of mass is the part-volume-weighted centre of the boxes, which does not
+    depend on the density when one material makes the object.
+    """
+    pieces = [(p.centre, float(np.prod(np.maximum(p.hi - p.lo, 1e-3)))) for p in obj.parts] or \
+             [(obj.position, float(np.prod(np.maximum(obj.extent, 1e-3))))]
+    vol = sum(v for _c, v in pieces)
+    com = sum(c * v for c, v in pieces) / vol
+    return (density * vol if density is not None else None), com
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray | None:
+    """The hull's vertices, or the points themselves when they are flat (qhull needs a volume)."""
+    if len(points) < 4:
+        return None
+    try:
+        h = ConvexHull(points)
+        return points[h.vertices]
+    except QhullError:
+        return points[:: max(1, len(points) // 64)]
