@@ -15,6 +15,7 @@ graph of its scene id (the file's base name).
 :- use_module(affordance).
 :- use_module(risk).
 :- use_module(grasp).
+:- use_module(choice).
 :- use_module(explain).
 
 :- prolog_load_context(directory, Dir),

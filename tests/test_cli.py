@@ -16,7 +16,7 @@ def run(*args, env, input=None):
                           env=env, input=input, timeout=180, cwd=ROOT)
 
 
-@pytest.mark.parametrize("command", ["demo", "load", "query", "repl", "export"])
+@pytest.mark.parametrize("command", ["demo", "load", "query", "repl", "export", "scene", "plan"])
 def test_help_shows_an_example(command, cli_env):
     r = run(command, "--help", env=cli_env)
     assert r.returncode == 0 and "example:" in r.stdout and f"affordkb {command}" in r.stdout
@@ -44,7 +44,7 @@ def test_query_explain(cli_env):
     r = run("query", "--explain", "--scene", KITCHEN, "grasp_part(cutting, knife0, P)", env=cli_env)
     assert r.returncode == 0, r.stderr
     assert "P = akb:knife0_handle" in r.stdout and "[triple] akb:CuttingTask akb:prefersPart akb:Handle" in r.stdout
-    assert "\\+(forbidden_part(akb:CuttingTask, akb:knife0, akb:knife0_handle))" in r.stdout
+    assert "\\+ forbidden_part(akb:CuttingTask, akb:knife0, akb:knife0_handle)" in r.stdout
 
 
 def test_export_json_ld(cli_env, tmp_path):
@@ -72,7 +72,22 @@ def test_repl_make_picks_up_edited_rules(cli_env, tmp_path):
     assert "X = 1" in r.stdout and "Y = 2" in r.stdout, r.stdout + r.stderr
 
 
-def test_demo(cli_env):
-    r = run("demo", env=cli_env)
+def test_kb_demo(cli_env):
+    r = run("demo", "--kb-only", env=cli_env)
     assert r.returncode == 0, r.stderr
     assert "Part = akb:mug0_handle" in r.stdout and "Reason = risk(akb:cup1, 0.85, 0.8)" in r.stdout
+
+
+@pytest.mark.slow
+def test_demo_main_job(cli_env, tmp_path):
+    """`make demo`: perception, scene graph, knowledge, plan and the Panda's pick, with a run folder."""
+    cli_env.setdefault("MUJOCO_GL", "egl")
+    r = run("demo", "--out", str(tmp_path), env=cli_env)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "task akb:PouringTask" in r.stdout and "P = akb:mug0_handle" in r.stdout
+    assert "success: held by the handle" in r.stdout
+    (run_dir,) = tmp_path.iterdir()
+    assert {"scene.ttl", "scene_graph.png", "grasps.png", "plan.json", "outcome.json"} <= \
+        {f.name for f in run_dir.iterdir()}
+    back = run("query", "--scene", str(run_dir / "scene.ttl"), "grasp_part(pouring, mug0, P)", env=cli_env)
+    assert "akb:mug0_handle" in back.stdout

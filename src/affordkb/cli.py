@@ -182,6 +182,16 @@ def _quote(text: str) -> str:
 
 
 def cmd_demo(args) -> int:
+    if not args.kb_only:
+        from affordkb.demo import run_demo
+
+        return run_demo(args.instruction, scene=args.scene, seed=args.seed, out_dir=args.out,
+                        execute=not args.no_execute, encoder=args.encoder)
+    return kb_demo()
+
+
+def kb_demo() -> int:
+    """Sample grasp questions on examples/kitchen.ttl: the knowledge base alone, no simulation."""
     from affordkb.kb.explain import render_proof, show
 
     scene_file = str(paths.root() / EXAMPLE_SCENE)
@@ -210,6 +220,104 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_scene(args) -> int:
+    import numpy as np
+
+    from affordkb.kb.store import knowledge_graph
+    from affordkb.perception.scene_graph import SceneGraphBuilder, SceneWriter
+    from affordkb.perception.sources import frame_from_sim
+    from affordkb.sim.builtin import SCENES, builtin_scene
+
+    names = list(SCENES) if args.name == "all" else [args.name]
+    unknown = [n for n in names if n not in SCENES]
+    if unknown:
+        raise CLIError(f"no built-in scene {unknown[0]!r}; scenes: {', '.join(SCENES)}, or all")
+    kb = knowledge_graph()
+    builder = SceneGraphBuilder(kb, detector=args.detector, encoder=args.encoder,
+                                robot_base=np.array(ROBOT_BASE))
+    print(f"perception: detector {builder.detector.name}, grounding encoder {builder.grounder.encoder_name}")
+    store, engine, _ = _open([])
+    rows = []
+    for name in names:
+        from affordkb.sim.camera import Cameras
+        from affordkb.sim.env import make_env
+
+        layout, target = builtin_scene(name, seed=args.seed)
+        print(f"scene {name}: settling {len(layout.models)} objects and rendering {args.camera} ...", flush=True)
+        env = make_env(layout)
+        env.settle()
+        frame = frame_from_sim(Cameras(env, width=args.size, height=args.size).render(args.camera), time=0.0)
+        graph = builder.build(frame, target=args.target or target)
+        added, _removed = SceneWriter(store, name).write(graph)
+        rows.append((name, len(layout.models), len(graph.objects), graph.triplets(), added))
+        print(f"\nscene {name} (seed {args.seed}, camera {args.camera}): {len(graph.objects)} objects detected "
+              f"of {len(layout.models)}, {graph.triplets()} scene-graph triplets, {added} RDF triples written")
+        for a, prop, b in graph.relations:
+            if b != "robot0":
+                print(f"  {a} {str(prop).split('#')[1]} {b}")
+        for e in sorted(graph.risks, key=lambda e: -e.risk):
+            print(f"  risk {e.source} -> {e.target}: {e.risk:.3f} (d = {e.distance * 100:.1f} cm"
+                  f"{', on the path' if e.trajectory else ''})")
+        if args.show:
+            from affordkb.perception.draw import draw
+
+            out = Path(args.show)
+            if len(names) > 1:
+                out = out.with_name(f"{out.stem}-{name}{out.suffix or '.png'}")
+            draw(frame, graph, out, title=f"{name}: {len(graph.objects)} objects, {graph.triplets()} triplets")
+            print(f"  wrote {out}")
+        if args.ttl:
+            Path(args.ttl).write_text(store.export(name))
+            print(f"  wrote {args.ttl}")
+    if len(rows) > 1:
+        print("\nscene            objects in scene  detected  triplets  RDF triples")
+        for name, n, d, t, a in rows:
+            print(f"{name:16} {n:16d} {d:9d} {t:9d} {a:12d}")
+    return 0
+
+
+ROBOT_BASE = (-0.56, 0.0, 0.912)  # robosuite's Panda base in the table arena
+
+
+def cmd_plan(args) -> int:
+    import numpy as np
+
+    from affordkb.pipeline import Pipeline
+    from affordkb.sim.builtin import SCENES
+
+    if args.scene not in SCENES:
+        raise CLIError(f"no built-in scene {args.scene!r}; scenes: {', '.join(SCENES)}")
+    p = Pipeline(args.scene, seed=args.seed, encoder=args.encoder)
+    obj = args.object or p.target
+    print(f"scene {args.scene} (seed {args.seed}): settling, rendering, perceiving ...", flush=True)
+    p.reset()
+    graph = p.perceive()
+    names = sorted(o.name for o in graph.objects)
+    if obj not in names:
+        raise CLIError(f"no perceived object {obj!r} in scene {args.scene}; perceived: {', '.join(names)}")
+    p.perceive(target=obj)
+    plan, target, _checker = p.plan(args.task, obj, args.method)
+    if args.json:
+        print(json.dumps(plan.to_dict(top=args.top), indent=2))
+    else:
+        print(plan.summary(top=args.top))
+        print(f"sampling + scoring + collision checks {plan.timings['sample_score_check']:.0f} ms, "
+              f"reasoning {plan.timings['reason']:.0f} ms")
+        if plan.explanation:
+            lines = plan.explanation.splitlines()
+            print("why (explain/2):\n  " + "\n  ".join(lines if args.explain else lines[:25]))
+            if len(lines) > 25 and not args.explain:
+                print(f"  ... {len(lines) - 25} more lines (--explain prints them all)")
+    if args.graspnet:
+        np.save(args.graspnet, plan.to_graspnet())
+        print(f"wrote {args.graspnet} ({len(plan.ranked)} rows of graspnetAPI's 17 floats)")
+    if args.show:
+        from affordkb.grasp.draw import draw_grasps
+
+        print(f"wrote {draw_grasps(plan, target, args.show, top=args.top)}")
+    return 0 if plan.ranked else 1
+
+
 # ---------------------------------------------------------------------- parser
 EPILOG = """examples:
   affordkb load examples/kitchen.ttl
@@ -232,7 +340,16 @@ def build_parser() -> argparse.ArgumentParser:
         sp.set_defaults(func=func)
         return sp
 
-    sp = add("demo", "load the knowledge base and answer sample grasp questions", cmd_demo, "affordkb demo")
+    sp = add("demo", "the main job: perceive a cluttered scene, plan \"pour with the mug\" and let the Panda pick",
+             cmd_demo, 'affordkb demo --instruction "cut with the knife" --scene kitchen')
+    sp.add_argument("--instruction", default="pour with the mug", help='what to do (default "pour with the mug")')
+    sp.add_argument("--scene", default="clutter", help="built-in scene (default clutter)")
+    sp.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    sp.add_argument("--out", default="runs", help="folder for the run folder (default runs/)")
+    sp.add_argument("--no-execute", action="store_true", help="plan, but do not run the Panda")
+    sp.add_argument("--encoder", default="auto", choices=["auto", "sentence", "lexical"], help="grounding encoder")
+    sp.add_argument("--kb-only", action="store_true",
+                    help="only the knowledge base: sample grasp questions on examples/kitchen.ttl")
 
     sp = add("load", "validate RDF files against the shapes, load them and print a summary", cmd_load,
              "affordkb load examples/kitchen.ttl --store ~/.affordkb/store")
@@ -256,6 +373,35 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("repl", "the SWI-Prolog toplevel with the rules and the scene loaded", cmd_repl,
              "affordkb repl --scene examples/kitchen.ttl")
     sp.add_argument("--scene", action="append", default=[], metavar="FILE", help="scene file to load (repeatable)")
+
+    sp = add("scene", "perceive a built-in simulated scene and write its scene graph to the knowledge base",
+             cmd_scene, "affordkb scene clutter --show clutter.png")
+    sp.add_argument("name", nargs="?", default="clutter",
+                    help="clutter, clutter-bottle, mug-on-plate, bowl-in-basket, kitchen, or all (default clutter)")
+    sp.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    sp.add_argument("--camera", default="agentview", help="camera to perceive from (default agentview)")
+    sp.add_argument("--size", type=int, default=256, help="image width and height in pixels (default 256)")
+    sp.add_argument("--target", help="object the risk edges go from (default: the scene's target)")
+    sp.add_argument("--detector", default="sim", help="sim, or owlv2 with local weights (default sim)")
+    sp.add_argument("--encoder", default="auto", choices=["auto", "sentence", "lexical"],
+                    help="grounding encoder (default auto: the sentence model when installed)")
+    sp.add_argument("--show", metavar="PNG", help="write a picture: boxes, labels, relations, risk, and the graph")
+    sp.add_argument("--ttl", metavar="FILE", help="write the scene graph as Turtle")
+
+    sp = add("plan", "plan a grasp for a task in a built-in scene and print the plan and why", cmd_plan,
+             "affordkb plan --scene clutter --task pouring --object mug0 --method full --show grasps.png")
+    sp.add_argument("--scene", default="clutter", help="built-in scene (default clutter)")
+    sp.add_argument("--task", required=True, help="pouring, cutting, pick_and_place, use_tool, handover ...")
+    sp.add_argument("--object", help="object to grasp (default: the scene's target)")
+    sp.add_argument("--method", default="full", choices=["full", "geometry", "collision", "com"],
+                    help="full: knowledge + eq. 3 + path collisions (default); geometry: s_geom and a static check")
+    sp.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    sp.add_argument("--top", type=int, default=5, help="grasps to print and draw (default 5)")
+    sp.add_argument("--json", action="store_true", help="print the plan as JSON")
+    sp.add_argument("--explain", action="store_true", help="print the whole proof")
+    sp.add_argument("--graspnet", metavar="NPY", help="save the ranked grasps as graspnetAPI rows (N x 17)")
+    sp.add_argument("--show", metavar="PNG", help="draw the top grasps on the object")
+    sp.add_argument("--encoder", default="auto", choices=["auto", "sentence", "lexical"], help="grounding encoder")
 
     sp = add("export", "write a scene as Turtle, N-Triples or JSON-LD", cmd_export,
              "affordkb export --format json-ld examples/kitchen.ttl")

@@ -3,7 +3,9 @@
             py_apply/4,            % +Graph, +AddNTriples, +DelNTriples, -Json
             py_replace/3,          % +Graph, +NTriples, -Json
             py_graph_triples/2,    % +Graph, -Json
-            py_graphs/1            % -Json
+            py_graphs/1,           % -Json
+            py_add_plan/3,         % +Plan, +FactsJson, -Json
+            py_drop_plan/2         % +Plan, -Json
           ]).
 /** <module> The bridge between Python and the rules
 
@@ -186,3 +188,35 @@ py_graph_triples(Graph0, Json) :-
 py_graphs(Json) :-
     findall(_{graph:G, triples:N}, ( rdf_graph(G), rdf_graph_property(G, triples(N)) ), Gs),
     json_text(_{ok:true, graphs:Gs}, Json).
+
+%!  py_add_plan(+Plan, +FactsJson, -Json) is det.
+%
+%   Assert a grasp plan's candidates for rules/choice.pl from JSON:
+%   `{"candidates": [{"id", "object", "part", "s_geom", "s_stable", "static_free", "path_free",
+%   "approach": [x, y, z]}], "part_outward": [{"part", "vector": [x, y, z]}]}`.
+py_add_plan(Plan0, Text, Json) :-
+    atom_string(Plan, Plan0),
+    catch(( atom_json_dict(Text, D, [value_string_as(atom)]),
+            foldl(candidate_facts, D.candidates, Facts0, []),
+            maplist(outward_fact, D.get(part_outward, []), Outward),
+            append(Facts0, Outward, Facts),
+            akb_choice:add_candidates(Plan, Facts),
+            length(D.candidates, N),
+            Dict = _{ok:true, added:N, removed:0} ),
+          E, error_dict(E, "", Dict)),
+    json_text(Dict, Json).
+
+candidate_facts(C, [candidate(C.id, C.object, C.part, s(C.s_geom, C.s_stable), free(C.static_free, C.path_free)),
+                    approach(C.id, v(X, Y, Z)) | T], T) :-
+    C.approach = [X, Y, Z].
+
+outward_fact(O, part_outward(O.part, v(X, Y, Z))) :-
+    O.vector = [X, Y, Z].
+
+%!  py_drop_plan(+Plan, -Json) is det.
+%
+%   Forget a plan's candidates.
+py_drop_plan(Plan0, Json) :-
+    atom_string(Plan, Plan0),
+    akb_choice:drop_plan(Plan),
+    json_text(_{ok:true}, Json).

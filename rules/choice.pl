@@ -1,0 +1,138 @@
+:- module(akb_choice,
+          [ method/2,              % ?Method, ?Criteria
+            candidate/6,           % ?Plan, ?Id, ?Object, ?Part, ?Scores, ?Free
+            approach/3,            % ?Plan, ?Id, ?Vector
+            part_outward/3,        % ?Plan, ?Part, ?Vector
+            acceptable/4,          % +Plan, +Method, +Task, ?Id
+            rejected/5,            % +Plan, +Method, +Task, ?Id, -Why
+            ranked/4,              % +Plan, +Method, +Task, -Ids
+            chosen_grasp/4,        % +Plan, +Method, +Task, -Id
+            through_body/2,        % +Plan, ?Id
+            add_candidates/2,      % +Plan, +Facts
+            drop_plan/1            % +Plan
+          ]).
+/** <module> Choosing among grasp candidates
+
+The grasp planner asserts its candidates as facts, one plan at a time:
+
+  - candidate(Plan, Id, Object, Part, s(Geom, Stable), free(Static, Path)): Part is the part's IRI (or
+    the object's, for an object without parts); Geom is s_geom, Stable is s_stable of eq. 3; Static and
+    Path say whether the hand is collision-free at the grasp, and along the approach and lift.
+  - approach(Plan, Id, v(X, Y, Z)): the direction the hand moves in to grasp.
+  - part_outward(Plan, Part, v(X, Y, Z)): for a handle, the direction it sticks out of the body.
+
+The methods the task runs compare differ only in the criteria below, so they share one code path.
+*/
+:- use_module(library(semweb/rdf11)).
+:- use_module(library(lists)).
+:- use_module(library(apply)).
+:- use_module(graph).
+:- use_module(grasp).
+:- use_module(params).
+
+:- dynamic candidate/6, approach/3, part_outward/3.
+
+%!  method(?Method, ?Criteria) is nondet.
+%
+%   Criteria of a planning method: the score it ranks by, the collision check it trusts and whether it
+%   asks the knowledge base.
+method(geometry,  [score(geom),   collision(static)]).            % the GraspGen-style baseline
+method(collision, [score(geom),   collision(path)]).
+method(com,       [score(stable), collision(static)]).
+method(full,      [score(stable), collision(path), knowledge]).
+
+%!  acceptable(+Plan, +Method, +Task, ?Id) is nondet.
+%
+%   Candidate Id passes every check Method makes for Task.
+acceptable(Plan, Method, Task, Id) :-
+    method(Method, Criteria),
+    candidate(Plan, Id, Object, Part, _, free(Static, Path)),
+    collision_ok(Criteria, Static, Path),
+    (   memberchk(knowledge, Criteria)
+    ->  knowledge_accepts(Plan, Task, Id, Object, Part)
+    ;   true
+    ).
+
+collision_ok(Criteria, Static, Path) :-
+    (   memberchk(collision(path), Criteria)
+    ->  Static == true, Path == true
+    ;   Static == true
+    ).
+
+% The functional part for the task, not a forbidden one, and not reached through the body.
+knowledge_accepts(Plan, Task, Id, Object, Part) :-
+    grasp_part(Task, Object, Part),
+    \+ forbidden_part(Task, Object, Part),
+    \+ through_body(Plan, Id).
+
+%!  rejected(+Plan, +Method, +Task, ?Id, -Why) is nondet.
+%
+%   Method turns candidate Id down for Task, for reason Why: collides(static), collides(path),
+%   forbidden_part(Part), not_functional_part(Part) or through_body(Part); the knowledge's reasons
+%   come first. A candidate is rejected exactly when it is not acceptable/4.
+rejected(Plan, Method, Task, Id, Why) :-
+    method(Method, Criteria),
+    candidate(Plan, Id, Object, Part, _, free(Static, Path)),
+    (   memberchk(knowledge, Criteria), knowledge_rejects(Plan, Task, Id, Object, Part, Why)
+    ;   memberchk(collision(static), Criteria), Static \== true, Why = collides(static)
+    ;   memberchk(collision(path), Criteria), ( Static \== true ; Path \== true ), Why = collides(path)
+    ).
+
+knowledge_rejects(_Plan, Task, _Id, Object, Part, forbidden_part(Part)) :-
+    forbidden_part(Task, Object, Part), !.
+knowledge_rejects(_Plan, Task, _Id, Object, Part, not_functional_part(Part)) :-
+    \+ grasp_part(Task, Object, Part), !.
+knowledge_rejects(Plan, _Task, Id, _Object, Part, through_body(Part)) :-
+    through_body(Plan, Id).
+
+%!  through_body(+Plan, ?Id) is nondet.
+%
+%   Id grasps a handle coming from the body's side: its approach has a component above
+%   handle_approach_limit along the handle's outward axis, so the hand would pass through the body.
+through_body(Plan, Id) :-
+    candidate(Plan, Id, _, Part, _, _),
+    instance_of(Part, akb:'Handle'),
+    part_outward(Plan, Part, v(OX, OY, OZ)),
+    approach(Plan, Id, v(AX, AY, AZ)),
+    param(handle_approach_limit, Limit),
+    AX*OX + AY*OY + AZ*OZ > Limit.
+
+%!  ranked(+Plan, +Method, +Task, -Ids) is det.
+%
+%   The acceptable candidates, best first by the score Method ranks by.
+ranked(Plan, Method, Task, Ids) :-
+    method(Method, Criteria),
+    memberchk(score(Kind), Criteria),
+    findall(S-Id, ( acceptable(Plan, Method, Task, Id), score(Plan, Id, Kind, S) ), Pairs),
+    sort(1, @>=, Pairs, Sorted),
+    pairs_values(Sorted, Ids).
+
+score(Plan, Id, geom, S) :- candidate(Plan, Id, _, _, s(S, _), _).
+score(Plan, Id, stable, S) :- candidate(Plan, Id, _, _, s(_, S), _).
+
+%!  chosen_grasp(+Plan, +Method, +Task, -Id) is semidet.
+%
+%   Id is the best acceptable candidate; ask explain/2 why.
+chosen_grasp(Plan, Method, Task, Id) :-
+    ranked(Plan, Method, Task, [Id|_]),
+    once(acceptable(Plan, Method, Task, Id)).     % proved again, so that explain/2 shows why it passed
+
+%!  add_candidates(+Plan, +Facts) is det.
+%
+%   Assert a plan's facts (candidate/6, approach/3, part_outward/3 terms without the Plan argument).
+add_candidates(Plan, Facts) :-
+    drop_plan(Plan),
+    forall(member(F, Facts), add_fact(Plan, F)).
+
+add_fact(Plan, candidate(Id, O, P, S, F)) :- !, assertz(candidate(Plan, Id, O, P, S, F)).
+add_fact(Plan, approach(Id, V)) :- !, assertz(approach(Plan, Id, V)).
+add_fact(Plan, part_outward(P, V)) :- !, assertz(part_outward(Plan, P, V)).
+add_fact(_, F) :- domain_error(plan_fact, F).
+
+%!  drop_plan(+Plan) is det.
+%
+%   Forget a plan's facts.
+drop_plan(Plan) :-
+    retractall(candidate(Plan, _, _, _, _, _)),
+    retractall(approach(Plan, _, _)),
+    retractall(part_outward(Plan, _, _)).

@@ -1,0 +1,83 @@
+"""The main job: "pour with the mug" in a cluttered scene, from perception to the Panda's pick."""
+
+from __future__ import annotations
+
+import json
+import time
+from datetime import datetime
+from pathlib import Path
+
+from affordkb.kb.explain import show
+
+
+def step(n: int, text: str) -> None:
+    print(f"\n[{n}] {text}", flush=True)
+
+
+def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", seed: int = 0,
+             out_dir: str | Path = "runs", execute: bool = True, encoder: str = "auto") -> int:
+    t_start = time.perf_counter()
+    from affordkb.grasp.draw import draw_grasps
+    from affordkb.perception.draw import draw
+    from affordkb.pipeline import Pipeline
+
+    run = Path(out_dir) / f"demo-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    run.mkdir(parents=True, exist_ok=True)
+    print(f"affordkb demo: \"{instruction}\" in the built-in scene {scene!r} (seed {seed}); run folder {run}")
+
+    step(1, "knowledge base: SWI-Prolog with the rules, the ontology and kb/ loaded")
+    p = Pipeline(scene, seed=seed, encoder=encoder)
+    print(f"  grounding encoder {p.builder.grounder.encoder_name}, detector {p.builder.detector.name}")
+
+    step(2, "language: the instruction grounded onto the ontology")
+    ins = p.builder.grounder.instruction(instruction)
+    if ins.task is None or ins.category is None:
+        print(f"  could not ground a task and an object in {instruction!r}: task {ins.task}, object {ins.category}")
+        return 1
+    task = "'" + str(ins.task.term) + "'"  # a quoted atom: PouringTask unquoted would be a Prolog variable
+    print(f"  task {ins.task}; object {ins.category}" + (f"; part {ins.part}" if ins.part else ""))
+
+    step(3, f"simulation and perception: {len(p.layout.models)} objects settle, the {p.camera} camera renders")
+    p.reset()
+    graph = p.perceive()
+    print(f"  {len(graph.objects)} objects detected, {graph.triplets()} scene-graph triplets, "
+          f"{len(p.store.triples(scene))} RDF triples in the scene graph")
+    obj = p.find(ins.category.term)
+    graph = p.perceive(target=obj, time_s=0.05)  # the risk edges from the object to grasp
+    for e in sorted(graph.risks, key=lambda e: -e.risk)[:4]:
+        print(f"  collision risk {e.source} -> {e.target}: {e.risk:.2f} at {e.distance * 100:.1f} cm")
+    draw(p.frame, graph, run / "scene_graph.png", title=f"{scene}: {len(graph.objects)} objects")
+    (run / "scene.ttl").write_text(p.store.export(scene))
+
+    step(4, f"knowledge: which part of {obj} to grasp for {show(ins.task.term)}")
+    for goal in (f"grasp_part({task}, {obj}, P)", f"forbidden_part({task}, {obj}, P)"):
+        rows = p.engine.query(goal, scene=scene).rows
+        shown = goal.replace(task, show(ins.task.term))
+        print(f"  ?- {shown}.  " + (", ".join(f"P = {show(r['P'])}" for r in rows) or "false."))
+
+    step(5, "grasp planning: antipodal candidates, eq. 3 stability, FCL collision checks, Prolog's choice")
+    plan, target, _checker = p.plan(str(ins.task.term), obj, "full")
+    print("  " + plan.summary().replace("\n", "\n  "))
+    print(f"  sampling + scoring + collision checks {plan.timings['sample_score_check']:.0f} ms, "
+          f"reasoning {plan.timings['reason']:.0f} ms")
+    if plan.best is not None:
+        draw_grasps(plan, target, run / "grasps.png")
+        print("  why this grasp (explain/2):")
+        print("    " + "\n    ".join(plan.explanation.splitlines()[:40]))
+    (run / "plan.json").write_text(json.dumps(plan.to_dict(), indent=2))
+
+    result = None
+    if execute:
+        step(6, "execution: the Panda picks with the ranked grasps until one holds")
+        result = p.execute(plan)
+        for line in result.log:
+            print(f"  {line}")
+        if result.success:
+            print(f"  success: held by the {result.part}, lifted {result.lifted_cm:.1f} cm, slip "
+                  f"{result.slip_mm:.1f} mm / {result.slip_deg:.1f} deg, grip force {result.grip_force:.1f} N")
+        else:
+            print(f"  failed: {result.reason}")
+        (run / "outcome.json").write_text(json.dumps(result.__dict__, indent=2, default=str))
+    print(f"\ndone in {time.perf_counter() - t_start:.0f} s; wrote {', '.join(sorted(f.name for f in run.iterdir()))} "
+          f"in {run}")
+    return 0 if (result is None or result.success) else 1

@@ -1,0 +1,1 @@
+"""Grasp synthesis: the Panda hand model, antipodal candidates, stability and collision scores, planning."""

@@ -1,0 +1,154 @@
+"""The grasp planner: sample, score, check collisions, then let Prolog choose among the candidates.
+
+Every method runs this same code; they differ only in the criteria rules/choice.pl gives them
+(method/2): `geometry` ranks by s_geom and trusts a static check of the hand at the grasp, `collision`
+also checks the approach and lift, `com` ranks by s_stable (eq. 3), and `full` adds the knowledge base's
+grasp_part/3, forbidden_part/3 and the handle rule to s_stable and the path check.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from affordkb.grasp.candidate import GraspCandidate
+from affordkb.grasp.collision import CollisionChecker
+from affordkb.grasp.geometry import ObjectGeometry
+from affordkb.grasp.plan import GraspPlan
+from affordkb.grasp.sampler import sample_antipodal
+from affordkb.grasp.scores import stability
+from affordkb.kb.engine import PrologEngine
+from affordkb.kb.explain import render_proof, show
+from affordkb.kb.namespace import AKB
+from affordkb.kb.params import param
+
+METHODS = ("geometry", "collision", "com", "full")
+_plan_ids = itertools.count(1)
+
+
+@dataclass
+class PlanSettings:
+    """How much work one plan does; the defaults are what the tests and benchmarks use."""
+
+    candidates: int = 300
+    approaches: int = 6
+    seed: int = 0
+    approach_distance: float = 0.10   # m of straight approach checked before the grasp
+    lift_height: float = 0.30         # m of straight lift checked after it (DESIGN: lift at least 30 cm)
+    # Collision checks cost about 1 ms each, so they go in score order: per part and per score the methods
+    # rank by (s_geom, s_stable), check the best until `free_per_part` pass or `max_checks_per_part` were
+    # checked. Unchecked candidates are not offered to the rules: each ranks below a checked free one.
+    free_per_part: int = 3
+    max_checks_per_part: int = 150
+
+
+def quoted(atom: str) -> str:
+    """A Prolog quoted atom."""
+    return "'" + atom.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+class GraspPlanner:
+    def __init__(self, engine: PrologEngine, settings: PlanSettings | None = None) -> None:
+        self.engine = engine
+        self.settings = settings or PlanSettings()
+
+    def part_iri(self, obj: str, part: str) -> str:
+        return str(AKB[obj] if part == obj else AKB[f"{obj}_{part}"])
+
+    def plan(self, scene: str, task: str, target: ObjectGeometry, obstacles: CollisionChecker,
+             method: str = "full", candidates: list[GraspCandidate] | None = None) -> GraspPlan:
+        """Plan a grasp of `target` for `task` in `scene` (whose graph holds the object and its parts).
+
+        Args:
+            obstacles: the collision checker holding every other object and the table.
+            candidates: reuse candidates already sampled and checked (the task runs compare methods on
+                the same ones); None samples and checks anew.
+        """
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
+        t: dict[str, float] = {}
+        t0 = time.perf_counter()
+        if candidates is None:
+            candidates = self.candidates(target, obstacles)
+        t["sample_score_check"] = (time.perf_counter() - t0) * 1e3
+        t1 = time.perf_counter()
+        obj, task_q = quoted(target.name), quoted(task)  # a task IRI, label or local name: all quoted atoms
+        grasp_parts = [show(r["P"]) for r in self.engine.query(f"grasp_part({task_q}, {obj}, P)", scene=scene)]
+        forbidden = [show(r["P"]) for r in self.engine.query(f"forbidden_part({task_q}, {obj}, P)", scene=scene)]
+        plan_id = f"plan{next(_plan_ids)}"
+        self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, candidates)))
+        try:
+            ids = self.engine.query(f"ranked({plan_id}, {method}, {task_q}, Ids)", scene=scene).rows[0]["Ids"]
+            why = self.engine.query(f"candidate({plan_id}, Id, _, _, _, _), once(rejected({plan_id}, {method}, "
+                                    f"{task_q}, Id, Why))", scene=scene, limit=10_000).rows
+            explanation = ""
+            if ids:
+                proof = self.engine.query(f"explain(chosen_grasp({plan_id}, {method}, {task_q}, _), P)",
+                                          scene=scene, limit=1).rows
+                explanation = render_proof(proof[0]["P"]) if proof else ""
+        finally:
+            self.engine.call_json("py_drop_plan", plan_id)
+        t["reason"] = (time.perf_counter() - t1) * 1e3
+        by_id = {c.id: c for c in candidates}
+        reasons = {r["Id"]: show(r["Why"]) for r in why}
+        reasons.update({c.id: "unchecked" for c in candidates if c.static_free is None})
+        counts: dict[str, int] = {}
+        for r in reasons.values():
+            key = r if r.startswith("collides") else r.split("(")[0]  # collides(path), forbidden_part ...
+            counts[key] = counts.get(key, 0) + 1
+        ranked = [by_id[i] for i in ids]
+        return GraspPlan(scene=scene, task=task, object=target.name, method=method, ranked=ranked,
+                         candidates=len(candidates), rejected=counts, grasp_parts=grasp_parts,
+                         forbidden_parts=forbidden, explanation=explanation, timings=t, reasons=reasons)
+
+    def candidates(self, target: ObjectGeometry, obstacles: CollisionChecker) -> list[GraspCandidate]:
+        """Sample, score (eq. 3) and collision-check candidates over all of the target's parts."""
+        s = self.settings
+        cands = sample_antipodal(target, n=s.candidates, seed=s.seed, approaches=s.approaches)
+        stability(cands, target.com, param("lambda_com"))
+        for part in sorted({c.part for c in cands}):
+            mine = [c for c in cands if c.part == part]
+            for key in (lambda c: c.s_geom, lambda c: c.s_stable or 0.0):
+                free = 0
+                for n, c in enumerate(sorted(mine, key=key, reverse=True)):
+                    if free >= s.free_per_part or n >= s.max_checks_per_part:
+                        break
+                    if c.static_free is None:
+                        hits = obstacles.hits(c, target, approach_distance=s.approach_distance,
+                                              lift_height=s.lift_height, steps=1)
+                        c.static_free = not hits["grasp"]
+                        c.collides_with = sorted({x for names in hits.values() for x in names})
+                        c.collision_free = not c.collides_with
+                    free += bool(c.collision_free)
+        return cands
+
+    def facts(self, target: ObjectGeometry, candidates: list[GraspCandidate]) -> dict:
+        """The plan's facts for rules/choice.pl: candidates, approach directions, handles' outward axes."""
+        rows = []
+        for c in candidates:
+            if c.static_free is None:
+                continue  # never checked: cannot pass any method's collision criterion
+            rows.append({"id": c.id, "object": str(AKB[target.name]), "part": self.part_iri(target.name, c.part),
+                         "s_geom": float(c.s_geom), "s_stable": float(c.s_stable or 0.0),
+                         "static_free": c.static_free is True, "path_free": c.collision_free is True,
+                         "approach": [float(x) for x in c.approach]})
+        return {"candidates": rows, "part_outward": self.outward(target)}
+
+    def outward(self, target: ObjectGeometry) -> list[dict]:
+        """For each part, the horizontal direction from the rest of the object to it (a handle's outward axis)."""
+        out = []
+        centres = {p: np.asarray(m.vertices).mean(axis=0) for p, m in target.parts.items()}
+        if len(centres) < 2:
+            return out
+        for p, c in centres.items():
+            rest = np.mean([v for q, v in centres.items() if q != p], axis=0)
+            d = c - rest
+            d[2] = 0.0
+            n = float(np.linalg.norm(d))
+            if n > 1e-6:
+                out.append({"part": self.part_iri(target.name, p), "vector": [float(x) for x in d / n]})
+        return out
