@@ -43,7 +43,8 @@ def main() -> None:
     checker = CollisionChecker.from_env(p.env, preshape=False)
     build_ms = (time.perf_counter() - t0) * 1e3
     cands = sample_antipodal(target, n=300, seed=0)
-    print(f"scene: {len(p.layout.models)} objects; target mug0; scene checker built in {build_ms:.0f} ms (once per scene)")
+    print(f"scene: {len(p.layout.models)} objects; target mug0; scene checker built in {build_ms:.0f} ms "
+          "(once per scene)")
     print(f"sample_antipodal: {rate(lambda: sample_antipodal(target, n=300, seed=0), len(cands)):,.0f} candidates/s "
           f"({len(cands)} from 300 contact pairs)")
     print(f"eq. 3 stability:  {rate(lambda: stability(cands, target.com), len(cands)):,.0f} candidates/s")
@@ -57,7 +58,7 @@ def main() -> None:
         for seed in range(args.plans):
             planner.settings.seed = seed
             t0 = time.perf_counter()
-            plan = planner.plan("clutter", "pouring", target, checker, "full")
+            plan = planner.plan("clutter", "pouring", target, checker, "full", explain=False)
             totals.append((time.perf_counter() - t0) * 1e3)
             for k in stages:
                 stages[k].append(plan.timings[k])

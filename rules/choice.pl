@@ -30,7 +30,7 @@ The methods the task runs compare differ only in the criteria below, so they sha
 :- use_module(grasp).
 :- use_module(params).
 
-:- dynamic candidate/6, approach/3, part_outward/3.
+:- dynamic candidate/6, approach/3, part_outward/3, verdict/5.
 
 %!  method(?Method, ?Criteria) is nondet.
 %
@@ -61,9 +61,21 @@ collision_ok(Criteria, Static, Path) :-
 
 % The functional part for the task, not a forbidden one, and not reached through the body.
 knowledge_accepts(Plan, Task, Id, Object, Part) :-
-    grasp_part(Task, Object, Part),
-    \+ forbidden_part(Task, Object, Part),
+    part_verdict(Plan, Task, Object, Part, functional),
     \+ through_body(Plan, Id).
+
+%   part_verdict(+Plan, +Task, +Object, +Part, -Verdict): forbidden, functional or other. A plan asks it
+%   of hundreds of candidates on a handful of parts, so each part's verdict is worked out once per plan.
+part_verdict(Plan, Task, Object, Part, Verdict) :-
+    verdict(Plan, Task, Object, Part, V0), !,
+    Verdict = V0.
+part_verdict(Plan, Task, Object, Part, Verdict) :-
+    (   forbidden_part(Task, Object, Part) -> V = forbidden
+    ;   grasp_part(Task, Object, Part) -> V = functional
+    ;   V = other
+    ),
+    assertz(verdict(Plan, Task, Object, Part, V)),
+    Verdict = V.
 
 %!  rejected(+Plan, +Method, +Task, ?Id, -Why) is nondet.
 %
@@ -78,10 +90,10 @@ rejected(Plan, Method, Task, Id, Why) :-
     ;   memberchk(collision(path), Criteria), ( Static \== true ; Path \== true ), Why = collides(path)
     ).
 
-knowledge_rejects(_Plan, Task, _Id, Object, Part, forbidden_part(Part)) :-
-    forbidden_part(Task, Object, Part), !.
-knowledge_rejects(_Plan, Task, _Id, Object, Part, not_functional_part(Part)) :-
-    \+ grasp_part(Task, Object, Part), !.
+knowledge_rejects(Plan, Task, _Id, Object, Part, forbidden_part(Part)) :-
+    part_verdict(Plan, Task, Object, Part, forbidden), !.
+knowledge_rejects(Plan, Task, _Id, Object, Part, not_functional_part(Part)) :-
+    part_verdict(Plan, Task, Object, Part, other), !.
 knowledge_rejects(Plan, _Task, Id, _Object, Part, through_body(Part)) :-
     through_body(Plan, Id).
 
@@ -135,4 +147,5 @@ add_fact(_, F) :- domain_error(plan_fact, F).
 drop_plan(Plan) :-
     retractall(candidate(Plan, _, _, _, _, _)),
     retractall(approach(Plan, _, _)),
-    retractall(part_outward(Plan, _, _)).
+    retractall(part_outward(Plan, _, _)),
+    retractall(verdict(Plan, _, _, _, _)).

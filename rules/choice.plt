@@ -39,8 +39,8 @@ test(rejected_is_not_acceptable) :-
 test(explained, [nondet]) :-
     in_scene(t_choice, explain(chosen_grasp(p1, full, pouring, Id), Proof)),
     Id == 2,
-    sub_term(G, Proof), G == grasp_part(pouring, 'https://w3id.org/affordkb#mug0',
-                                        'https://w3id.org/affordkb#mug0_handle').
+    sub_term(G, Proof), G == verdict(p1, pouring, 'https://w3id.org/affordkb#mug0',
+                                     'https://w3id.org/affordkb#mug0_handle', functional).
 
 :- end_tests(choice).
 

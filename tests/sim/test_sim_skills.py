@@ -79,9 +79,10 @@ def test_place_on_a_book_makes_on_true():
     assert not measure.grasp_held(env, "box0")
 
 
-def test_microwave_door_opens_and_closes():
-    b = SceneBuilder(seed=0)
-    b.add_fixture("Microwave", xy=(0.17, 0.08))
+@pytest.mark.parametrize("seed,xy", [(0, (0.17, 0.08)), (4, (0.22, 0.15))])
+def test_microwave_door_opens_and_closes(seed, xy):
+    b = SceneBuilder(seed=seed)
+    b.add_fixture("Microwave", xy=xy)
     env = make_env(b.build(), has_offscreen_renderer=False)
     env.settle(5)
     sk = Skills(env)

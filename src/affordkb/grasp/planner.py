@@ -46,6 +46,10 @@ class PlanSettings:
     max_checks_per_part: int = 150
 
 
+def by_id_part(candidates: list[GraspCandidate], cid: int) -> str:
+    return next(c.part for c in candidates if c.id == cid)
+
+
 def quoted(atom: str) -> str:
     """A Prolog quoted atom."""
     return "'" + atom.replace("\\", "\\\\").replace("'", "\\'") + "'"
@@ -60,13 +64,15 @@ class GraspPlanner:
         return str(AKB[obj] if part == obj else AKB[f"{obj}_{part}"])
 
     def plan(self, scene: str, task: str, target: ObjectGeometry, obstacles: CollisionChecker,
-             method: str = "full", candidates: list[GraspCandidate] | None = None) -> GraspPlan:
+             method: str = "full", candidates: list[GraspCandidate] | None = None,
+             explain: bool = True) -> GraspPlan:
         """Plan a grasp of `target` for `task` in `scene` (whose graph holds the object and its parts).
 
         Args:
             obstacles: the collision checker holding every other object and the table.
             candidates: reuse candidates already sampled and checked (the task runs compare methods on
                 the same ones); None samples and checks anew.
+            explain: also return the proof of the choice (explain/2) and of the part's role.
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
@@ -86,10 +92,16 @@ class GraspPlanner:
             why = self.engine.query(f"candidate({plan_id}, Id, _, _, _, _), once(rejected({plan_id}, {method}, "
                                     f"{task_q}, Id, Why))", scene=scene, limit=10_000).rows
             explanation = ""
-            if ids:
+            if ids and explain:
                 proof = self.engine.query(f"explain(chosen_grasp({plan_id}, {method}, {task_q}, _), P)",
                                           scene=scene, limit=1).rows
                 explanation = render_proof(proof[0]["P"]) if proof else ""
+                part = quoted(self.part_iri(target.name, by_id_part(candidates, ids[0])))
+                why_part = self.engine.query(f"explain(grasp_part({task_q}, {obj}, {part}), P)", scene=scene,
+                                             limit=1).rows
+                if why_part:
+                    explanation += "\nand the part is the one the task needs, because\n" + \
+                        render_proof(why_part[0]["P"], indent=1)
         finally:
             self.engine.call_json("py_drop_plan", plan_id)
         t["reason"] = (time.perf_counter() - t1) * 1e3

@@ -448,7 +448,7 @@ class Skills:
         """Opens a hinged door (body "door") to ``angle`` rad by pulling its handle along the arc."""
         return self._move_joint(fixture, "door", angle, "open_door")
 
-    def close_door(self, fixture: str, push_at: float = 0.75) -> Outcome:
+    def close_door(self, fixture: str, push_at: float = 0.55) -> Outcome:
         """Closes a hinged door by pushing its outer face with the closed hand.
 
         Pushing at ``push_at`` of the door's width from the hinge keeps the hand farther from the
@@ -465,8 +465,8 @@ class Skills:
         pivot = t_body[:3, 3] + t_body[:3, :3] @ np.asarray(joint.pos)
         axis = t_body[:3, :3] @ np.asarray(joint.axis)
         q0 = env.joint_position(fixture, "door")
-        # Contact point on the outer face (door frame: -x out, +y away from the hinge), fingertips a few
-        # cm under the top edge so the hand stays above the door.
+        # Contact point on the outer face (door frame: -x out, +y away from the hinge), the finger pads
+        # 4.5 cm under the top edge: the hand's body, about that far above the pads, stays over the door.
         local = np.array([panel.pos[0] - half_t, push_at * width, panel.pos[2] + half_h - 0.045])
         finger_clear = 0.012  # half the closed fingers' thickness along the push, and a little more
 
