@@ -5,6 +5,11 @@ from pathlib import Path
 
 import pytest
 
+# Offscreen rendering on the CPU, chosen before anything imports MuJoCo (a test file may import it first).
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+os.environ.setdefault("HF_HUB_OFFLINE", "1")  # no test may reach a model hub
+
 ROOT = Path(__file__).resolve().parents[1]
 AFFORDKB = [sys.executable, "-m", "affordkb.cli"]
 _ids = itertools.count()

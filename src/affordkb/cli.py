@@ -415,6 +415,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from affordkb.kb.errors import KBError
 
+    # Offscreen rendering on the CPU unless the user chose a backend; weights only from disk.
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

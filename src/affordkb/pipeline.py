@@ -56,6 +56,7 @@ class Pipeline:
         self.writer = SceneWriter(self.store, scene)
         self.planner = GraspPlanner(self.engine)
         self.env = None
+        self.cameras = None  # one offscreen renderer per environment, made on the first render
         self.frame = None
         self.graph: SceneGraph | None = None
 
@@ -75,8 +76,9 @@ class Pipeline:
 
         if self.env is None:
             self.reset()
-        self.frame = frame_from_sim(Cameras(self.env, width=self.size, height=self.size).render(self.camera),
-                                    time=time_s)
+        if self.cameras is None:
+            self.cameras = Cameras(self.env, width=self.size, height=self.size)
+        self.frame = frame_from_sim(self.cameras.render(self.camera), time=time_s)
         self.graph = self.builder.build(self.frame, target=target)
         self.writer.write(self.graph)
         return self.graph

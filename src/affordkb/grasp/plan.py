@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from affordkb.grasp.candidate import GraspCandidate
+from affordkb.kb.namespace import shorten
 
 GRASPNET_COLUMNS = ["score", "width", "height", "depth", "R00", "R01", "R02", "R10", "R11", "R12",
                     "R20", "R21", "R22", "tx", "ty", "tz", "object_id"]
@@ -69,7 +70,7 @@ class GraspPlan:
         }
 
     def summary(self, top: int = 5) -> str:
-        lines = [f"plan for {self.task} with {self.object} ({self.method}): {len(self.ranked)} of "
+        lines = [f"plan for {shorten(self.task)} with {self.object} ({self.method}): {len(self.ranked)} of "
                  f"{self.candidates} candidates acceptable"]
         if self.grasp_parts or self.forbidden_parts:
             lines.append(f"  knowledge: grasp part {', '.join(self.grasp_parts) or '-'}; "
