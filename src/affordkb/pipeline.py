@@ -102,7 +102,9 @@ class Pipeline:
     def execute(self, plan: GraspPlan, attempts: int = 5, callback=None) -> Execution:
         """Pick with the ranked grasps in turn: an unreachable or failed grasp resets the scene and tries the
         next one (at most `attempts`)."""
+        from affordkb.kb.params import param
         from affordkb.sim import measure
+        from affordkb.sim.gripper import force_limited_grip
         from affordkb.sim.skills import Pose, Skills
 
         log = []
@@ -115,15 +117,17 @@ class Pipeline:
             z0 = float(self.env.object_pose(plan.object)[0][2])
             skills = Skills(self.env, callback=callback)
             t0 = time.perf_counter()
-            out = skills.pick(plan.object, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()))
-            held = measure.grasp_held(self.env, plan.object)
-            lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
+            # A force-limited grip: the position servo would squeeze a thin handle far less than a body.
+            with force_limited_grip(self.env, param("grip_force")):
+                out = skills.pick(plan.object, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()))
+                held = measure.grasp_held(self.env, plan.object)
+                lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
+                force = measure.grip_force(self.env, plan.object).mean
             log.append(f"attempt {i}: grasp {c.id} on the {c.part}: {out.reason.value} "
                        f"({out.steps} control steps, {time.perf_counter() - t0:.1f} s), lifted {lifted:.1f} cm")
             last = out.reason.value
             if out.ok and held:
                 slip = out.detail.get("slip")
-                force = measure.grip_force(self.env, plan.object).mean
                 return Execution(True, i, c.id, c.part, "ok", slip and slip.max_mm, slip and slip.max_deg,
                                  force, lifted, log)
         return Execution(False, min(attempts, len(plan.ranked)), None, None, last, log=log)

@@ -9,6 +9,7 @@ from rdflib import URIRef
 from scipy.spatial import ConvexHull, QhullError
 
 from affordkb.kb.knowledge import CategoryKnowledge
+from affordkb.kb.namespace import AKB
 from affordkb.perception.detectors.base import Detection
 from affordkb.perception.frame import FrameError, RGBDFrame
 
@@ -72,8 +73,14 @@ def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know
     obj = PerceivedObject(name=name, label=det.label, category=category, confidence=float(det.score),
                           mask=det.mask, box=det.box or (0, 0, 0, 0), points=pts,
                           lo=pts.min(axis=0), hi=pts.max(axis=0), hull=convex_hull(pts))
-    for part_name, pmask in det.parts.items():
-        ppts = frame.points(pmask)
+    if det.parts:
+        part_points = {part: frame.points(m) for part, m in det.parts.items()}
+    else:  # no part masks from the detector: split the points as the category's part layout says
+        from affordkb.perception.parts import segment_parts
+
+        part_points = {part: pts[m] for part, m in segment_parts(pts, know.parts(category)).items()}
+        part_classes = {**{p: AKB[p.capitalize()] for p in part_points}, **part_classes}
+    for part_name, ppts in part_points.items():
         if len(ppts) >= MIN_POINTS and part_name in part_classes:
             obj.parts.append(Part(f"{name}_{part_name}", part_classes[part_name], ppts,
                                   ppts.min(axis=0), ppts.max(axis=0)))

@@ -101,6 +101,10 @@ class Cameras:
 
     def _context(self):
         ctx = self.env.sim._render_context_offscreen
+        # robosuite makes an offscreen context current only when it creates it, and renders into whichever
+        # is current: with two environments in one process, rendering the first after building the second
+        # reads an unrendered buffer (depth of 1e24). Make ours current every time.
+        ctx.gl_ctx.make_current()
         on = 0 if self.fast else 1
         ctx.scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = on
         ctx.scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = on
@@ -117,6 +121,12 @@ class Cameras:
         img = dep = obj_ids = part_ids = None
         if rgb or depth:
             out = sim.render(width=w, height=h, camera_name=camera, depth=depth)
+            if depth and not _normalised(out[1]):
+                # An unrendered buffer (seen once in a long test session): render again into our context.
+                self._context()
+                out = sim.render(width=w, height=h, camera_name=camera, depth=depth)
+                if not _normalised(out[1]):
+                    raise RuntimeError(f"the offscreen renderer returned no depth image for {camera!r}")
             if depth:
                 img, raw = out
                 dep = np.flipud(get_real_depth_map(sim, raw)).astype(np.float32)
@@ -144,3 +154,8 @@ class Cameras:
             object_names={i: n for n, i in self.env.object_ids.items()},
             part_names={i: k for k, i in self.env.part_ids.items()},
         )
+
+
+def _normalised(raw: np.ndarray) -> bool:
+    """MuJoCo's depth buffer holds values in [0, 1]; anything else was never rendered."""
+    return bool(np.all(np.isfinite(raw)) and raw.min() >= 0.0 and raw.max() <= 1.0)
