@@ -5,6 +5,10 @@ fixture("akb:mug0 a akb:Mug ; akb:hasPart akb:mug0_handle, akb:mug0_body .
          akb:knife0 a akb:Knife ; akb:hasPart akb:knife0_handle, akb:knife0_blade .
          akb:knife0_handle a akb:Handle .  akb:knife0_blade a akb:Blade .").
 
+explained_goal(Id, acceptable(p1, full, pouring, Id)).
+explained_goal(Id-W, rejected(p1, full, pouring, Id, W)).
+explained_goal(Id-W, rejected(p1, collision, pouring, Id, W)).
+
 mug(Plan) :-
     add_candidates(Plan,
         [ candidate(1, 'https://w3id.org/affordkb#mug0', 'https://w3id.org/affordkb#mug0_body', s(0.95, 0.90), free(true, true)),
@@ -36,6 +40,11 @@ test(rejected_is_not_acceptable) :-
     forall(( member(M, [geometry, collision, com, full]), between(1, 5, Id) ),
            in_scene(t_choice, ( acceptable(p1, M, pouring, Id) -> \+ rejected(p1, M, pouring, Id, _)
                                 ; rejected(p1, M, pouring, Id, _) ))).
+test(explain_gives_the_goals_answers) :-
+    forall(explained_goal(Template, Goal),
+           ( in_scene(t_choice, findall(Template, Goal, Direct)),
+             in_scene(t_choice, findall(Template, explain(Goal, _), Explained)),
+             Direct == Explained )).
 test(explained, [nondet]) :-
     in_scene(t_choice, explain(chosen_grasp(p1, full, pouring, Id), Proof)),
     Id == 2,

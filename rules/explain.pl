@@ -46,9 +46,20 @@ prove(G, M, [proof(G, triple)]) :-
 prove(G, M, [proof(G, rule(Body))]) :-
     rule_module(G, M, D), !,
     clause(D:G, B),
-    prove(B, D, Body).
+    (   split_cut(B, Guard, Rest)      % a clause's cut commits to it: no later clause is tried
+    ->  prove(Guard, D, P1), !,
+        prove(Rest, D, P2),
+        append(P1, P2, Body)
+    ;   prove(B, D, Body)
+    ).
 prove(G, M, [proof(G, computed)]) :-
     call(M:G).
+
+% split_cut(+Body, -Guard, -Rest): Body is Guard, !, Rest at its top level.
+split_cut(!, true, true) :- !.
+split_cut((!, R), true, R) :- !.
+split_cut((A, B), (A, G), R) :-
+    split_cut(B, G, R).
 
 is_triple(G, M) :-
     functor(G, triple, 3),

@@ -21,7 +21,16 @@ class CLIError(Exception):
 
 # ---------------------------------------------------------------------- helpers
 def _scene_id(path: str) -> str:
-    return Path(path).stem
+    """The scene id of a file: its base name, which must be usable in an IRI."""
+    from affordkb.kb.namespace import scene_graph_iri
+
+    stem = Path(path).stem
+    try:
+        scene_graph_iri(stem)
+    except ValueError:
+        raise CLIError(f"the file name {stem!r} is not usable as a scene id (it goes into an IRI): "
+                       "rename the file with letters, digits, '-', '_' or '.'") from None
+    return stem
 
 
 def _open(scene_files: list[str], store_dir: str | None = None, with_engine: bool = True):
@@ -296,7 +305,10 @@ def cmd_plan(args) -> int:
     if obj not in names:
         raise CLIError(f"no perceived object {obj!r} in scene {args.scene}; perceived: {', '.join(names)}")
     p.perceive(target=obj)
-    plan, target, _checker = p.plan(args.task, obj, args.method)
+    try:
+        plan, target, _checker = p.plan(args.task, obj, args.method)
+    except ValueError as e:  # an unknown task or method, named with the known ones
+        raise CLIError(str(e)) from None
     if args.json:
         print(json.dumps(plan.to_dict(top=args.top), indent=2))
     else:
@@ -345,7 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--instruction", default="pour with the mug", help='what to do (default "pour with the mug")')
     sp.add_argument("--scene", default="clutter", help="built-in scene (default clutter)")
     sp.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
-    sp.add_argument("--out", default="runs", help="folder for the run folder (default runs/)")
+    sp.add_argument("--out", default="runs", help="where each run's folder (runs/demo-DATE-TIME) goes (default runs)")
     sp.add_argument("--no-execute", action="store_true", help="plan, but do not run the Panda")
     sp.add_argument("--encoder", default="auto", choices=["auto", "sentence", "lexical"], help="grounding encoder")
     sp.add_argument("--kb-only", action="store_true",
@@ -394,7 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--task", required=True, help="pouring, cutting, pick_and_place, use_tool, handover ...")
     sp.add_argument("--object", help="object to grasp (default: the scene's target)")
     sp.add_argument("--method", default="full", choices=["full", "geometry", "collision", "com"],
-                    help="full: knowledge + eq. 3 + path collisions (default); geometry: s_geom and a static check")
+                    help="full: knowledge + eq. 3 + path collisions (default); geometry: s_geom and a static check "
+                         "at the grasp; collision: s_geom and the approach/lift path; com: eq. 3 and a static check")
     sp.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     sp.add_argument("--top", type=int, default=5, help="grasps to print and draw (default 5)")
     sp.add_argument("--json", action="store_true", help="print the plan as JSON")
@@ -423,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (KBError, CLIError, FileNotFoundError) as e:
+    except (KBError, CLIError, FileNotFoundError, LookupError) as e:
         print(f"affordkb {args.command}: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:

@@ -114,3 +114,9 @@ def test_executed_pick_succeeds(pipelines, scene, task, obj, part):
     result = p.execute(plan)
     assert result.success, result.log
     assert result.part == part and result.lifted_cm > 20
+
+
+def test_unknown_task_is_named(pipelines):
+    p = pipelines("bottle")
+    with pytest.raises(ValueError, match="unknown task 'jugling'.*akb:PouringTask"):
+        p.plan("jugling", "bottle0", "full")

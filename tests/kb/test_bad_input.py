@@ -96,3 +96,31 @@ def test_cli_query_syntax_error(cli_env):
     r = subprocess.run([sys.executable, "-m", "affordkb.cli", "query", "foo(X"],
                        capture_output=True, text=True, env=cli_env, timeout=120)
     assert r.returncode == 2 and "Syntax error" in r.stderr
+
+
+def test_iri_that_n_triples_cannot_carry_is_refused(store, scene_id):
+    from rdflib import RDF, URIRef
+
+    from affordkb.kb.namespace import AKB
+
+    with pytest.raises(ValidationError, match="holds a space"):
+        store.add(scene_id, [(URIRef("https://example.org/my mug"), RDF.type, AKB.Mug)])
+    assert store.triples(scene_id) == set()
+
+
+def test_cyclic_answer_is_refused_and_the_engine_goes_on(engine):
+    with pytest.raises(QueryError) as e:
+        engine.query("X = f(X)", time_limit=2.0)
+    assert "acyclic" in str(e.value) or e.value.kind == "domain_error"
+    assert engine.query("true")
+
+
+def test_a_closed_engine_says_so():
+    from affordkb.kb.engine import PrologEngine
+    from affordkb.kb.errors import KBError
+
+    e = PrologEngine(load_kb=False)
+    assert e.query("X = 1").rows == [{"X": 1}]
+    e.close()
+    with pytest.raises(KBError, match="closed"):
+        e.query("true")

@@ -94,3 +94,24 @@ def test_the_paper_query(store, engine, scene_id):
     rows = engine.query("object(cup0), has_part(cup0, P), affordance(P, grasp), collision_free(P, scene)",
                         scene=scene_id).rows
     assert rows == [{"P": AKB.cup0_body}]
+
+
+def test_control_characters_and_string_types_round_trip(store, scene_id):
+    from rdflib import RDFS
+
+    triples = MUG + [(AKB.mug0, RDFS.label, Literal("mug\x00zero\ttab")),
+                     (AKB.mug0, RDFS.comment, Literal("typed", datatype=XSD.string))]
+    store.add(scene_id, triples)
+    # RDF 1.1: "typed"^^xsd:string is the plain literal "typed"; both sides keep the plain one.
+    assert (AKB.mug0, RDFS.comment, Literal("typed")) in store.triples(scene_id)
+    assert store.mirror.triples(str(scene_graph_iri(scene_id))) == store.triples(scene_id)
+
+
+def test_removing_a_plain_literal_keeps_its_language_twin(store, scene_id):
+    from rdflib import RDFS
+
+    store.add(scene_id, MUG + [(AKB.mug0, RDFS.label, Literal("mug")),
+                               (AKB.mug0, RDFS.label, Literal("mug", lang="en"))])
+    store.remove(scene_id, [(AKB.mug0, RDFS.label, Literal("mug"))])
+    assert (AKB.mug0, RDFS.label, Literal("mug", lang="en")) in store.triples(scene_id)
+    assert store.mirror.triples(str(scene_graph_iri(scene_id))) == store.triples(scene_id)

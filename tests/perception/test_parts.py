@@ -48,3 +48,9 @@ def test_builder_segments_parts_when_the_detector_has_none(kb, store, engine, sc
     assert {p.cls for p in mug.parts} == {AKB.Handle, AKB.Body}
     SceneWriter(store, scene_id).write(graph)
     assert engine.query("grasp_part(pouring, mug0, P)", scene=scene_id).rows == [{"P": AKB.mug0_handle}]
+
+
+def test_a_square_body_is_not_split_into_a_handle():
+    rng = np.random.default_rng(0)
+    box = rng.uniform([-0.08, -0.05, 0.8], [0.08, 0.05, 0.9], (2000, 3))  # a basket's box of points
+    assert set(segment_parts(box, {AKB.Body, AKB.Handle, AKB.Rim}, round_body=False)) == {"body"}

@@ -76,6 +76,9 @@ class GraspPlanner:
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
+        if not self.engine.query(f"task({quoted(task)})", scene=scene, limit=1):
+            known = sorted(show(r["T"]) for r in self.engine.query("task(T)", scene=scene))
+            raise ValueError(f"unknown task {task!r}; tasks: {', '.join(known)} (or their labels: pouring, ...)")
         t: dict[str, float] = {}
         t0 = time.perf_counter()
         if candidates is None:

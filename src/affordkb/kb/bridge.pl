@@ -43,14 +43,16 @@ query_dict(Text, Scene0, Max0, Seconds0, Inferences0, _{ok:true, vars:Names, ans
     maplist([Name=Var, Name, Var]>>true, Shown, Names, Vars),
     (   Scene == '' -> Scoped = user:Goal ; Scoped = akb_graph:in_scene(Scene, user:Goal) ),
     N is Max + 1,
+    % Encoding counts against the limits too: a huge answer must not hold the engine thread.
     call_with_time_limit(Seconds,
-        call_with_inference_limit(once(findnsols(N, Vars, Scoped, Found0)), Inferences, Why)),
-    (   Why == inference_limit_exceeded -> throw(inference_limit_exceeded) ; true ),
-    length(Found0, Len),
-    (   Len > Max -> More = true, length(Found, Max), append(Found, _, Found0)
-    ;   More = false, Found = Found0
-    ),
-    maplist(encode_row, Found, Rows).
+        ( call_with_inference_limit(once(findnsols(N, Vars, Scoped, Found0)), Inferences, Why),
+          (   Why == inference_limit_exceeded -> throw(inference_limit_exceeded) ; true ),
+          (   acyclic_term(Found0) -> true ; domain_error(acyclic_answer, Text) ),
+          length(Found0, Len),
+          (   Len > Max -> More = true, length(Found, Max), append(Found, _, Found0)
+          ;   More = false, Found = Found0
+          ),
+          maplist(encode_row, Found, Rows) )).
 
 text_number(T, N) :- ( number(T) -> N = T ; number_string(N, T) ).
 
@@ -79,7 +81,7 @@ encode(X, _{t:text, v:S}) :- format(string(S), "~q", [X]).
 
 encode_atom(A, _{t:bnode, v:Id}) :- sub_atom(A, 0, 2, _, '_:'), !, sub_atom(A, 2, _, 0, Id).
 encode_atom(A, _{t:iri, v:A}) :- iri_like(A), !.
-encode_atom(A, _{t:atom, v:A}).
+encode_atom(A, _{t:atom, v:S}) :- atom_string(A, S).  % a string: the atom null is not JSON null
 
 iri_like(A) :-
     sub_atom(A, B, _, _, ':'), B > 1, !,
@@ -168,11 +170,19 @@ ntriples("", []) :- !.
 ntriples('', []) :- !.
 ntriples(Text, Triples) :-
     setup_call_cleanup(open_string(Text, In),
-                       rdf_read_ntriples(In, Triples, [anon_prefix('_:')]),
+                       rdf_read_ntriples(In, Triples, [anon_prefix('_:'), on_error(error)]),
                        close(In)).
 
 assert_in(G, rdf(S, P, O)) :- rdf_assert(S, P, O, G).
+% rdf_retractall/4 with a plain literal(V) also removes "V"@en and typed twins: put those back.
+retract_in(G, rdf(S, P, literal(V))) :- atomic(V), !,
+    findall(Twin, ( rdf(S, P, Twin, G), Twin = literal(X), X \== V, literal_text(X, V) ), Twins),
+    rdf_retractall(S, P, literal(V), G),
+    forall(member(T, Twins), rdf_assert(S, P, T, G)).
 retract_in(G, rdf(S, P, O)) :- rdf_retractall(S, P, O, G).
+
+literal_text(lang(_, V), V).
+literal_text(type(_, V), V).
 
 %!  py_graph_triples(+Graph, -Json) is det.
 %

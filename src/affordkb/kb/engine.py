@@ -49,6 +49,7 @@ class PrologEngine:
     def __init__(self, load_kb: bool = True) -> None:
         self._jobs: queue.Queue[tuple[Callable[[], Any], Future] | None] = queue.Queue()
         self._ready: Future = Future()
+        self._closed = False
         self._thread = threading.Thread(target=self._serve, args=(load_kb,), name="prolog-engine", daemon=True)
         self._thread.start()
         self._ready.result()
@@ -103,7 +104,8 @@ class PrologEngine:
         try:
             refs = c.PL_new_term_refs(max(arity, 1))
             for i, a in enumerate(args):
-                c.PL_put_chars(refs + i, c.PL_STRING | c.REP_UTF8, -1, a.encode("utf-8"))
+                b = a.encode("utf-8")
+                c.PL_put_chars(refs + i, c.PL_STRING | c.REP_UTF8, len(b), b)  # a length: NUL is data
             pred = c.PL_predicate(name.encode(), arity, module.encode())
             qid = c.PL_open_query(None, c.PL_Q_NODEBUG | c.PL_Q_CATCH_EXCEPTION, pred, refs)
             try:
@@ -133,6 +135,8 @@ class PrologEngine:
 
     # ------------------------------------------------------------------ the callers' side
     def submit(self, fn: Callable[[], Any]) -> Future:
+        if self._closed:
+            raise KBError("the Prolog engine is closed")
         fut: Future = Future()
         self._jobs.put((fn, fut))
         return fut
@@ -182,9 +186,14 @@ class PrologEngine:
 
     def close(self) -> None:
         """Stop the engine thread (idempotent)."""
+        self._closed = True
         if self._thread.is_alive():
             self._jobs.put(None)
             self._thread.join(timeout=5)
+        while not self._jobs.empty():  # jobs that came in as it closed: tell their callers
+            job = self._jobs.get_nowait()
+            if job is not None and not job[1].done():
+                job[1].set_exception(KBError("the Prolog engine is closed"))
 
 
 _shared: PrologEngine | None = None

@@ -13,8 +13,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from rdflib import Dataset, Graph, URIRef
+from rdflib import Dataset, Graph, Literal, URIRef
 from rdflib.exceptions import ParserError
+from rdflib.namespace import XSD
 from rdflib.plugins.parsers.notation3 import BadSyntax
 
 from affordkb import paths
@@ -142,6 +143,8 @@ class Store:
             KBError: the mirror refused the change.
         """
         graph_iri = scene_graph_iri(tx.scene)
+        tx.added = [canonical(t) for t in tx.added]
+        tx.removed = [canonical(t) for t in tx.removed]
         with self._lock:
             graph = self._graph(tx.scene)
             wanted = dict.fromkeys(tx.added)  # ordered, without repeats
@@ -162,14 +165,14 @@ class Store:
                 elif added or removed:
                     self.mirror.apply(str(graph_iri), added, removed)
             try:
-                if tx.clear_first:
-                    graph.remove((None, None, None))
-                else:
-                    for t in removed:
-                        graph.remove(t)
+                for t in removed:
+                    graph.remove(t)
                 self.dataset.addN((s, p, o, graph) for s, p, o in added)
                 self.dataset.graph(graph_iri)  # the scene exists from its first commit, even when empty
-            except Exception as e:  # keep Prolog in step with what rdflib holds
+            except Exception as e:  # undo in rdflib, then bring Prolog back to what rdflib holds
+                for t in added:
+                    graph.remove(t)
+                self.dataset.addN((s, p, o, graph) for s, p, o in removed)
                 if self.mirror is not None:
                     self.mirror.replace(str(graph_iri), graph)
                 raise KBError(f"the store could not apply the change to scene {tx.scene!r}: {e}") from e
@@ -234,6 +237,14 @@ class Store:
     def close(self) -> None:
         with self._lock:
             self.dataset.close()
+
+
+def canonical(t: Triple) -> Triple:
+    """RDF 1.1 makes "x" and "x"^^xsd:string one term; rdflib keeps two, Prolog one: keep the plain one."""
+    s, p, o = t
+    if isinstance(o, Literal) and o.datatype == XSD.string:
+        return s, p, Literal(str(o))
+    return t
 
 
 def parse_rdf(path: str | Path | None = None, data: str | None = None, format: str | None = None) -> list[Triple]:

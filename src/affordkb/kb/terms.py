@@ -17,7 +17,9 @@ _NUMERIC = {
     str(XSD.short), str(XSD.nonNegativeInteger), str(XSD.positiveInteger), str(XSD.nonPositiveInteger),
     str(XSD.negativeInteger), str(XSD.unsignedInt), str(XSD.unsignedLong),
 }
-_ESCAPES = str.maketrans({"\\": "\\\\", '"': '\\"', "\n": "\\n", "\r": "\\r"})
+_ESCAPES = str.maketrans({"\\": "\\\\", '"': '\\"', "\n": "\\n", "\r": "\\r",
+                          **{chr(i): f"\\u{i:04X}" for i in range(32) if chr(i) not in "\n\r"},
+                          "\x7f": "\\u007F"})
 
 
 @dataclass(frozen=True)

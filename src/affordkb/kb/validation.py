@@ -31,6 +31,7 @@ _LEXICAL = {
     AKB.Vector3: re.compile(rf"^{_NUMBER} {_NUMBER} {_NUMBER}$"),
     AKB.Pose: re.compile(rf"^{_NUMBER}(?: {_NUMBER}){{6}}$"),
 }
+_BAD_IRI = re.compile(r'[\x00-\x20<>"{}|^`\\]')
 _RANGE_OPS = {SH.minInclusive: ">=", SH.maxInclusive: "<=", SH.minExclusive: ">", SH.maxExclusive: "<"}
 _SUPPORTED = {
     RDF.type, RDFS.comment, RDFS.label, SH.targetClass, SH.targetSubjectsOf, SH.targetObjectsOf,
@@ -216,9 +217,14 @@ class Validator:
         return violations
 
     def check_vocabulary(self, triples: Iterable[Triple]) -> list[Violation]:
+        """Unknown akb: classes and properties (with a suggestion), and IRIs N-Triples cannot carry."""
         out = []
         ns = str(AKB)
         for s, p, o in triples:
+            for t in (s, p, o):
+                if isinstance(t, URIRef) and _BAD_IRI.search(str(t)):
+                    out.append(Violation(_n(s), _n(p), _n(o), f"the IRI <{t}> holds a space or a character "
+                                         "an IRI may not (<>\"{}|^`\\ or a control character)"))
             if isinstance(p, URIRef) and str(p).startswith(ns) and p not in self.properties:
                 out.append(Violation(_n(s), _n(p), _n(o), "unknown property" + _suggest(p, self.properties)))
             if p == RDF.type and isinstance(o, URIRef) and str(o).startswith(ns) and o not in self.classes:

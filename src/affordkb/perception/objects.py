@@ -78,7 +78,10 @@ def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know
     else:  # no part masks from the detector: split the points as the category's part layout says
         from affordkb.perception.parts import segment_parts
 
-        part_points = {part: pts[m] for part, m in segment_parts(pts, know.parts(category)).items()}
+        # A mug's body is round even though its handle breaks its symmetry; a basket's is not.
+        round_body = category in {AKB.Mug, AKB.Cup} or know.symmetry(category) == AKB.RotationalSymmetry
+        masks = segment_parts(pts, know.parts(category), round_body)
+        part_points = {part: pts[m] for part, m in masks.items()}
         part_classes = {**{p: AKB[p.capitalize()] for p in part_points}, **part_classes}
     for part_name, ppts in part_points.items():
         if len(ppts) >= MIN_POINTS and part_name in part_classes:

@@ -4,7 +4,8 @@ which split to look for.
   Body + Neck (bottles)          the neck begins where the horizontal radius about the body's axis
                                  falls below neck_ratio of the body's radius.
   Body + Handle (mugs, cups)     a circle fitted to the points' footprint is the body; points standing
-                                 out of it by more than handle_gap are the handle.
+                                 out of it by more than handle_gap are the handle. Only for round
+                                 bodies: a basket or a cabinet is left whole.
   Handle + Blade / Head / Tip    along the long horizontal axis, the cut that best splits the
   (tools lying down)             cross-section (height off the support times width) into a thick and a
                                  thin side: a blade or a tip is the thin side, a head the thick one.
@@ -23,13 +24,14 @@ from affordkb.kb.params import param
 MIN_PART_POINTS = 8
 
 
-def segment_parts(points: np.ndarray, layout: set[URIRef]) -> dict[str, np.ndarray]:
+def segment_parts(points: np.ndarray, layout: set[URIRef], round_body: bool = True) -> dict[str, np.ndarray]:
     """Boolean masks over `points` by part name ("body", "neck", "handle" ...), for the part classes in
-    `layout` (the category's akb:typicalPart). Parts that get too few points are left out."""
+    `layout` (the category's akb:typicalPart). `round_body` says the body is a cylinder (a mug, not a
+    basket, whose corners would stand out of a fitted circle). Parts that get too few points are left out."""
     if {AKB.Body, AKB.Neck} <= layout:
         masks = _neck(points)
     elif {AKB.Body, AKB.Handle} <= layout and not layout & {AKB.Blade, AKB.Head, AKB.Tip}:
-        masks = _handle_ring(points)
+        masks = _handle_ring(points) if round_body else {"body": np.ones(len(points), bool)}
     elif AKB.Handle in layout and layout & {AKB.Blade, AKB.Head, AKB.Tip}:
         working = next(p for p in (AKB.Blade, AKB.Head, AKB.Tip) if p in layout)
         masks = _tool(points, str(working).split("#")[1].lower(), thin_end=working != AKB.Head)
