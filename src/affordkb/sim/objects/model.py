@@ -135,7 +135,7 @@ class ObjectModel:
         symmetry: "none", "rotational" or "mirror".
         dims: The size parameters the model was built from.
         regions: Interior regions (for In() and placing inside).
-        variant: "", "slippery", "small" or "soft".
+        variant: "", "slippery", "small", "soft" or "deformable" (a flexcomp soft body, one-box models only).
         friction_scale, density_scale: Per-trial factors the materials were built with.
     """
 

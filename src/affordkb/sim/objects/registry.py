@@ -10,7 +10,7 @@ import numpy as np
 from affordkb.sim.objects.model import Body, ObjectModel, Part, Region
 from affordkb.sim.params import Material, SimParams, default_params
 
-VARIANTS = ("", "slippery", "small", "soft")
+VARIANTS = ("", "slippery", "small", "soft", "deformable")
 
 
 @dataclass
@@ -138,7 +138,8 @@ def make_object(
         rng: Generator to draw sizes from.
         dims: Explicit size values overriding the draw.
         variant: "" (default), "slippery" (low friction), "small" (half size) or "soft" (compliant
-            contacts that give way by millimetres under a grip; not a deformable mesh).
+            contacts that give way by millimetres under a grip; not a deformable mesh) or "deformable" (a
+            MuJoCo flexcomp soft body; only for models made of one box, e.g. Butter).
         params: Simulation parameters (default: the packaged ones).
         friction_scale: Factor on every part's friction (per-trial randomisation).
         density_scale: Factor on every part's density, hence on the mass.
@@ -163,4 +164,15 @@ def make_object(
         d[key] = float(value)
     kit = Kit(name=name or f"{category_name.lower()}0", category=category_name, dims=d, params=params, variant=variant,
               friction_scale=friction_scale, density_scale=density_scale)
-    return cat.build(kit)
+    model = cat.build(kit)
+    if variant == "deformable" and not is_single_box(model):
+        raise ValueError(f"variant 'deformable' needs a model of one box; {category_name} is not")
+    return model
+
+
+def is_single_box(model: ObjectModel) -> bool:
+    """One part of one axis-aligned box on the main body: what the "deformable" variant can turn into a flex."""
+    if len(model.parts) != 1 or model.bodies:
+        return False
+    prims = model.parts[0].primitives
+    return len(prims) == 1 and prims[0].kind == "box" and prims[0].quat == (1.0, 0.0, 0.0, 0.0)
