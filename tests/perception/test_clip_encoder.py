@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tiny_models import write_tiny_clip_tokenizer
+from tiny_models import tiny_configs, write_tiny_clip_tokenizer
 
 from affordkb.perception.clip_encoder import CLIP_ENV, ClipAffordanceEncoder, ClipUnavailable, crop_box
 from affordkb.perception.frame import FrameError, RGBDFrame
@@ -28,12 +28,10 @@ def clip_dir(tmp_path_factory) -> Path:
     write_tiny_clip_tokenizer(root / "tok")
     tok = CLIPTokenizer.from_pretrained(root / "tok", model_max_length=16, local_files_only=True)
     torch.manual_seed(0)
+    text_cfg, vision_cfg = tiny_configs(tok)
     cfg = CLIPConfig(
-        text_config=dict(vocab_size=len(tok), hidden_size=32, intermediate_size=64, num_hidden_layers=1,
-                         num_attention_heads=2, max_position_embeddings=16, bos_token_id=tok.bos_token_id,
-                         eos_token_id=tok.eos_token_id, pad_token_id=tok.pad_token_id),
-        vision_config=dict(hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2,
-                           image_size=32, patch_size=8),
+        text_config=text_cfg,
+        vision_config=vision_cfg,
         projection_dim=16)
     CLIPModel(cfg).eval().save_pretrained(root / "model")
     ip = CLIPImageProcessorPil(size={"shortest_edge": 32}, crop_size={"height": 32, "width": 32})

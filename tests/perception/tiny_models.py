@@ -24,3 +24,13 @@ def write_tiny_clip_tokenizer(d: Path) -> None:
     vocab["<|endoftext|>"] = len(vocab)
     (d / "vocab.json").write_text(json.dumps(vocab))
     (d / "merges.txt").write_text("#version: 0.2\n" + "".join(f"{a} {b}\n" for a, b in merges))
+
+
+def tiny_configs(tok) -> tuple[dict, dict]:
+    """Text and vision tower sizes of the tiny CLIP-family models (CLIP, OWLv2): one layer, 32 wide."""
+    text = dict(vocab_size=len(tok), hidden_size=32, intermediate_size=64, num_hidden_layers=1,
+                num_attention_heads=2, max_position_embeddings=16, bos_token_id=tok.bos_token_id,
+                eos_token_id=tok.eos_token_id, pad_token_id=tok.pad_token_id)
+    vision = dict(hidden_size=32, intermediate_size=64, num_hidden_layers=1, num_attention_heads=2,
+                  image_size=32, patch_size=8)
+    return text, vision

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from affordkb.perception.frame import FrameError, RGBDFrame
-from affordkb.perception.local_models import local_model_dir
+from affordkb.perception.local_models import load_pretrained, local_model_dir
 
 CLIP_ENV = "AFFORDKB_CLIP"
 
@@ -50,19 +50,7 @@ def _local_model_dir(path: str | os.PathLike | None) -> Path:
 @lru_cache(maxsize=2)
 def _load(model_dir: Path, device: str) -> tuple[Any, Any]:
     """CLIP and its processor, loaded once per (path, device) however many encoders use them."""
-    try:
-        import torch  # noqa: F401  (the model needs it; fail here with a clear message)
-        from transformers import CLIPModel, CLIPProcessor
-    except ImportError as e:
-        raise ClipUnavailable(
-            f"the CLIP encoder needs torch and transformers (pip install '.[perception]'): {e}") from e
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")  # belt and braces: the weights are on disk; never ask a hub
-    try:
-        proc = CLIPProcessor.from_pretrained(model_dir, local_files_only=True)
-        model = CLIPModel.from_pretrained(model_dir, local_files_only=True).to(device).eval()
-    except (OSError, ValueError) as e:
-        raise ClipUnavailable(f"cannot load CLIP from {model_dir}: {e}") from e
-    return model, proc
+    return load_pretrained("CLIPModel", "CLIPProcessor", model_dir, device, "the CLIP encoder", ClipUnavailable)
 
 
 def _pooled(out: Any) -> Any:

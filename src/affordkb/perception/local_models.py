@@ -23,3 +23,20 @@ def local_model_dir(path: str | os.PathLike | None, env: str, what: str, error: 
     if not any((d / f).is_file() for f in WEIGHT_FILES):
         raise error(f"{what} weights directory {d} ({source}) has no weights ({' or '.join(WEIGHT_FILES)})")
     return d
+
+
+def load_pretrained(model_cls_name: str, processor_cls_name: str, model_dir: Path, device: str, what: str,
+                    error: type[Exception]):
+    """A transformers model and its processor from a local directory only, or `error` saying why not."""
+    try:
+        import torch  # noqa: F401  (the models need it; fail here with a clear message)
+        import transformers
+    except ImportError as e:
+        raise error(f"{what} needs torch and transformers (pip install '.[perception]'): {e}") from e
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")  # belt and braces: the weights are on disk; never ask a hub
+    try:
+        proc = getattr(transformers, processor_cls_name).from_pretrained(model_dir, local_files_only=True)
+        model = getattr(transformers, model_cls_name).from_pretrained(model_dir, local_files_only=True)
+    except (OSError, ValueError) as e:
+        raise error(f"cannot load {what} from {model_dir}: {e}") from e
+    return model.to(device).eval(), proc

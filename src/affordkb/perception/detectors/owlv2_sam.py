@@ -17,6 +17,7 @@ import numpy as np
 
 from affordkb.perception.detectors.base import BackendUnavailable, Detection, register
 from affordkb.perception.frame import FrameError, RGBDFrame
+from affordkb.perception.local_models import load_pretrained
 from affordkb.perception.local_models import local_model_dir as _local_model_dir
 
 log = logging.getLogger(__name__)
@@ -39,23 +40,9 @@ def local_model_dir(path: str | os.PathLike | None, env: str, what: str) -> Path
 @lru_cache(maxsize=2)
 def _load(owlv2_dir: Path, sam_dir: Path, device: str) -> tuple[Any, Any, Any, Any]:
     """OWLv2 and SAM with their processors, loaded once per (paths, device) however many detectors use them."""
-    try:
-        import torch  # noqa: F401  (the models need it; fail here with a clear message)
-        from transformers import Owlv2ForObjectDetection, Owlv2Processor, SamModel, SamProcessor
-    except ImportError as e:
-        raise BackendUnavailable(
-            f"the owlv2 detector needs torch and transformers (pip install '.[perception]'): {e}") from e
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")  # belt and braces: the weights are on disk; never ask a hub
-    try:
-        owl_proc = Owlv2Processor.from_pretrained(owlv2_dir, local_files_only=True)
-        owl = Owlv2ForObjectDetection.from_pretrained(owlv2_dir, local_files_only=True).to(device).eval()
-    except (OSError, ValueError) as e:
-        raise BackendUnavailable(f"cannot load OWLv2 from {owlv2_dir}: {e}") from e
-    try:
-        sam_proc = SamProcessor.from_pretrained(sam_dir, local_files_only=True)
-        sam = SamModel.from_pretrained(sam_dir, local_files_only=True).to(device).eval()
-    except (OSError, ValueError) as e:
-        raise BackendUnavailable(f"cannot load SAM from {sam_dir}: {e}") from e
+    owl, owl_proc = load_pretrained("Owlv2ForObjectDetection", "Owlv2Processor", owlv2_dir, device, "OWLv2",
+                                    BackendUnavailable)
+    sam, sam_proc = load_pretrained("SamModel", "SamProcessor", sam_dir, device, "SAM", BackendUnavailable)
     return owl, owl_proc, sam, sam_proc
 
 
