@@ -9,8 +9,12 @@ from affordkb.sim.objects.shapes import box, open_box
 
 @register("Box", length=(0.045, 0.060), width=(0.045, 0.060), height=(0.045, 0.080))
 def box_object(k: Kit) -> ObjectModel:
+    return lidded_box(k, lid=0.006)
+
+
+def lidded_box(k: Kit, lid: float) -> ObjectModel:
+    """A cardboard box of k's length, width and height whose top `lid` metres are its lid (Box, CookieBox)."""
     lx, ly, lz = k["length"], k["width"], k["height"]
-    lid = 0.006
     return k.model(
         [
             Part("body", "Body", k.mat("cardboard"), (box(0, 0, (lz - lid) / 2, lx, ly, lz - lid),)),

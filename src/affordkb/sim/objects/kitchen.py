@@ -5,6 +5,7 @@ Every model's frame has its origin at the centre of its bottom face, z up; handl
 
 from __future__ import annotations
 
+from affordkb.sim.objects.containers import lidded_box
 from affordkb.sim.objects.model import ObjectModel, Part, Region
 from affordkb.sim.objects.registry import Kit, register
 from affordkb.sim.objects.shapes import FOOT, box, cylinder, foot, ring
@@ -138,15 +139,7 @@ def butter(k: Kit) -> ObjectModel:
 
 @register("CookieBox", length=(0.050, 0.065), width=(0.120, 0.160), height=(0.150, 0.190))
 def cookie_box(k: Kit) -> ObjectModel:
-    lx, ly, lz = k["length"], k["width"], k["height"]
-    lid = 0.01
-    return k.model(
-        [
-            Part("body", "Body", k.mat("cardboard"), (box(0, 0, (lz - lid) / 2, lx, ly, lz - lid),)),
-            Part("lid", "Lid", k.mat("cardboard"), (box(0, 0, lz - lid / 2, lx, ly, lid),)),
-        ],
-        symmetry="mirror",
-    )
+    return lidded_box(k, lid=0.01)
 
 
 @register("CuttingBoard", length=(0.250, 0.300), width=(0.150, 0.200), thickness=(0.015, 0.020),
