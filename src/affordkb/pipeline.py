@@ -44,11 +44,16 @@ class Pipeline:
     """A built-in scene with its knowledge base, perception and planner."""
 
     def __init__(self, scene: str, seed: int = 0, engine: PrologEngine | None = None, store: Store | None = None,
-                 encoder: str = "auto", camera: str = "agentview", size: int = 256) -> None:
+                 encoder: str = "auto", camera: str = "agentview", size: int = 256, layout=None,
+                 target: str | None = None) -> None:
+        """`scene` names a built-in scene, or, with `layout` given, only the scene's graph in the store."""
         from affordkb.sim.builtin import builtin_scene
 
         self.scene, self.seed, self.camera, self.size = scene, seed, camera, size
-        self.layout, self.target = builtin_scene(scene, seed)
+        if layout is None:
+            self.layout, self.target = builtin_scene(scene, seed)
+        else:
+            self.layout, self.target = layout, target
         self.engine = engine or shared_engine()
         self.store = store or Store(engine=self.engine)
         self.kb = knowledge_graph()
