@@ -40,6 +40,9 @@ method(geometry,  [score(geom),   collision(static)]).            % the GraspGen
 method(collision, [score(geom),   collision(path)]).
 method(com,       [score(stable), collision(static)]).
 method(full,      [score(stable), collision(path), knowledge]).
+% Ablations of the full method: one part switched off at a time.
+method(full_no_com,   [score(geom),   collision(path), knowledge]).
+method(full_no_rules, [score(stable), collision(path)]).
 
 %!  acceptable(+Plan, +Method, +Task, ?Id) is nondet.
 %

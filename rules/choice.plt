@@ -36,8 +36,12 @@ test(collision_method_filters_paths, Ids == [1, 3, 2]) :-
     in_scene(t_choice, ranked(p1, collision, pouring, Ids)).
 test(com_ranks_by_stability, Ids == [4, 1, 3, 2]) :-
     in_scene(t_choice, ranked(p1, com, pouring, Ids)).
+test(no_rules_ablation_ranks_path_free_by_stability, Ids == [1, 3, 2]) :-
+    in_scene(t_choice, ranked(p1, full_no_rules, pouring, Ids)).
+test(no_com_ablation_keeps_the_knowledge, Ids == [2]) :-
+    in_scene(t_choice, ranked(p1, full_no_com, pouring, Ids)).
 test(rejected_is_not_acceptable) :-
-    forall(( member(M, [geometry, collision, com, full]), between(1, 5, Id) ),
+    forall(( method(M, _), between(1, 5, Id) ),
            in_scene(t_choice, ( acceptable(p1, M, pouring, Id) -> \+ rejected(p1, M, pouring, Id, _)
                                 ; rejected(p1, M, pouring, Id, _) ))).
 test(explain_gives_the_goals_answers) :-

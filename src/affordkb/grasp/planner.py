@@ -26,7 +26,7 @@ from affordkb.kb.explain import render_proof, show
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
 
-METHODS = ("geometry", "collision", "com", "full")
+METHODS = ("geometry", "collision", "com", "full", "full_no_com", "full_no_rules")
 _plan_ids = itertools.count(1)
 
 
