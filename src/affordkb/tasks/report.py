@@ -1,0 +1,183 @@
+"""Reports of a task run: Markdown tables beside the paper's numbers, and PNG plots.
+
+Our numbers are what our trials measured; the paper's stand beside them for comparison only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from affordkb.tasks.methods import METHODS
+from affordkb.tasks.metrics import Summary, overall, summarize
+
+# The paper's Table III (cluttered manipulation): success, collision, stability (%).
+PAPER_TABLE_III = {
+    "geometry": (45, 38, 62),
+    "collision": (72, 15, 65),
+    "com": (68, 35, 91),
+    "full": (95, 2, 98),
+}
+CLUTTER_TASK = "pick-from-clutter"
+
+
+def _f(x: float | None, digits: int = 0) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _conditions(rows: list[dict]) -> str:
+    trials = {(r["task"], r["trial"], r["seed"]) for r in rows}
+    disturb = sorted({d for r in rows for d in r.get("disturb", [])})
+    errors = sum(1 for r in rows if r.get("error"))
+    hours = sum(r.get("seconds", 0.0) for r in rows) / 3600
+    return (f"{len(rows)} trials ({len(trials)} initial states), disturbances: {', '.join(disturb) or 'none'}, "
+            f"{errors} trials ended in an error, {hours:.2f} h of worker time.")
+
+
+def table_iii(rows: list[dict], task: str = CLUTTER_TASK) -> str | None:
+    """Table III: the clutter task by geometry-only, collision check, CoM and the full method."""
+    s = summarize([r for r in rows if r["task"] == task])
+    methods = [m for m in METHODS if (task, m) in s]
+    if not methods:
+        return None
+    lines = [f"Table III: {task} (n trials per method in the n column; paper's numbers in brackets)", "",
+             "| Method | n | Success % | Collision % | Stability % | Grip force N | Replans/trial |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for m in methods:
+        x = s[(task, m)]
+        paper = [f" [{v}]" for v in PAPER_TABLE_III[m]] if m in PAPER_TABLE_III else ["", "", ""]
+        lines.append(f"| {METHODS[m].title} | {x.n} | {_f(x.success)}{paper[0]} | {_f(x.collision)}{paper[1]} | "
+                     f"{_f(x.stability)}{paper[2]} | {_f(x.grip_force, 1)} | {x.replans:.2f} |")
+    return "\n".join(lines)
+
+
+def _cell(x: Summary | None, attr: str, paper) -> str:
+    return f"{_f(getattr(x, attr)) if x else '-'} [{paper}]"
+
+
+def table_iv(rows: list[dict]) -> str | None:
+    """Table IV: every suite task, geometry-only against the full method, pick and place."""
+    from affordkb.tasks.suite import SUITE
+
+    s = summarize(rows)
+    tasks = [t for t in SUITE.values() if (t.slug, "geometry") in s or (t.slug, "full") in s]
+    if not tasks:
+        return None
+    lines = ["Table IV: the task suite; ours, with the paper's numbers in brackets "
+             "(w/o reasoning = geometry-only, w/ reasoning = full)", "",
+             "| Task | n | Geom. success % | Full success % | w/o Pick | w/o Place | w/ Pick | w/ Place |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for t in tasks:
+        g, f, p = s.get((t.slug, "geometry")), s.get((t.slug, "full")), t.paper
+        n = max(x.n for x in (g, f) if x is not None)
+        lines.append(f"| {t.title} | {n} | {_cell(g, 'success', p['geom'])} | {_cell(f, 'success', p['ours'])} | "
+                     f"{_cell(g, 'pick', p['pick_wo'])} | {_cell(g, 'place', p['place_wo'])} | "
+                     f"{_cell(f, 'pick', p['pick_w'])} | {_cell(f, 'place', p['place_w'])} |")
+    suite_rows = [r for r in rows if r["task"] in {t.slug for t in tasks}]
+    g = overall(suite_rows, "geometry")
+    f = overall(suite_rows, "full")
+    lines.append(f"| **all tasks** | {max(g.n, f.n)} | {_f(g.success) if g.n else '-'} | "
+                 f"{_f(f.success) if f.n else '-'} | {_f(g.pick) if g.n else '-'} | {_f(g.place) if g.n else '-'} | "
+                 f"{_f(f.pick) if f.n else '-'} | {_f(f.place) if f.n else '-'} |")
+    return "\n".join(lines)
+
+
+def method_table(rows: list[dict]) -> str:
+    """Every method over every task it ran: the ablations' table."""
+    lines = ["| Method | Trials | Success % (95% CI) | Pick % | Place % | Collision % | Stability % | "
+             "Grip force N | Replans/trial |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for m in METHODS:
+        mine = [r for r in rows if r["method"] == m]
+        if not mine:
+            continue
+        o = overall(mine, m)
+        lo, hi = o.success_ci
+        lines.append(f"| {METHODS[m].title} | {o.n} | {_f(o.success)} ({lo:.0f}-{hi:.0f}) | {_f(o.pick)} | "
+                     f"{_f(o.place)} | {_f(o.collision)} | {_f(o.stability)} | {_f(o.grip_force, 1)} | "
+                     f"{o.replans:.2f} |")
+    return "\n".join(lines)
+
+
+def per_task_table(rows: list[dict]) -> str:
+    """Every (task, method) with the reasons its trials failed: where to look next."""
+    lines = ["| Task | Method | n | Success % | Pick % | Place % | Collision % | Stability % | Failures |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    for (task, m), x in summarize(rows).items():
+        reasons: dict[str, int] = {}
+        for r in rows:
+            if r["task"] == task and r["method"] == m and not r["success"]:
+                reasons[r.get("reason", "?")] = reasons.get(r.get("reason", "?"), 0) + 1
+        why = "; ".join(f"{k} x{v}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1]))
+        lines.append(f"| {task} | {m} | {x.n} | {_f(x.success)} | {_f(x.pick)} | {_f(x.place)} | "
+                     f"{_f(x.collision)} | {_f(x.stability)} | {why or '-'} |")
+    return "\n".join(lines)
+
+
+def markdown(rows: list[dict], command: str = "") -> str:
+    parts = ["# affordkb task run", "", _conditions(rows)]
+    if command:
+        parts += ["", f"Made by `{command}`."]
+    for table in (table_iii(rows), table_iv(rows)):
+        if table:
+            parts += ["", table]
+    parts += ["", "## Every method over every task", "", method_table(rows),
+              "", "## Per task and method", "", per_task_table(rows), ""]
+    return "\n".join(parts)
+
+
+def plots(rows: list[dict], out: Path) -> list[Path]:
+    """table3.png and table4.png: our rates as bars, the paper's as black markers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from affordkb.tasks.suite import SUITE
+
+    made = []
+    s = summarize(rows)
+    methods = [m for m in PAPER_TABLE_III if (CLUTTER_TASK, m) in s]
+    if methods:
+        fig, ax = plt.subplots(figsize=(7, 3.6))
+        x = np.arange(3)
+        w = 0.8 / len(methods)
+        for i, m in enumerate(methods):
+            v = s[(CLUTTER_TASK, m)]
+            ax.bar(x + i * w, [v.success, v.collision, v.stability], w, label=METHODS[m].title)
+            ax.plot(x + i * w, PAPER_TABLE_III[m], "k_", markersize=14, mew=2)
+        ax.set_xticks(x + w * (len(methods) - 1) / 2, ["success", "collision", "stability"])
+        ax.set_ylabel("% of trials")
+        ax.set_ylim(0, 105)
+        ax.set_title("Clutter (bars: ours; black ticks: the paper)")
+        ax.legend(fontsize=7, loc="upper right")
+        fig.tight_layout()
+        made.append(out / "table3.png")
+        fig.savefig(made[-1], dpi=110)
+        plt.close(fig)
+    tasks = [t for t in SUITE.values() if (t.slug, "full") in s or (t.slug, "geometry") in s]
+    if tasks:
+        fig, ax = plt.subplots(figsize=(10, 4))
+        x = np.arange(len(tasks))
+        for i, (m, key) in enumerate((("geometry", "geom"), ("full", "ours"))):
+            vals = [s[(t.slug, m)].success if (t.slug, m) in s else 0 for t in tasks]
+            ax.bar(x + i * 0.4, vals, 0.4, label=f"{METHODS[m].title} (ours)")
+            ax.plot(x + i * 0.4, [t.paper[key] for t in tasks], "k_", markersize=10, mew=2)
+        ax.set_xticks(x + 0.2, [t.title for t in tasks], rotation=60, ha="right", fontsize=7)
+        ax.set_ylabel("success %")
+        ax.set_ylim(0, 105)
+        ax.set_title("Task suite success (bars: ours; black ticks: the paper)")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        made.append(out / "table4.png")
+        fig.savefig(made[-1], dpi=110)
+        plt.close(fig)
+    return made
+
+
+def write_report(rows: list[dict], out: Path, command: str = "") -> list[Path]:
+    """OUT/report.md and the plots; returns the files written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.md").write_text(markdown(rows, command))
+    return [out / "report.md", *plots(rows, out)]

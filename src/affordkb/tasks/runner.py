@@ -1,0 +1,194 @@
+"""The batch runner: trials of suite tasks by several methods, in a process pool, resumable.
+
+Every trial's initial state comes from (run seed, task, trial number) and never from the method, so
+every method sees the same scenes and the same disturbances. Results are appended to
+``OUT/trials.jsonl`` one line per trial as they finish; a run started again on the same directory
+skips the trials already there, so an interrupted run resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import sys
+import zlib
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+
+from affordkb.tasks.methods import Method
+
+RESULTS = "trials.jsonl"
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial to run: which task, by which method, with which initial state."""
+
+    task: str
+    method: str
+    trial: int
+    seed: int                       # the initial state's seed (the same for every method)
+    disturb: tuple[str, ...] = ()
+
+    @property
+    def key(self) -> tuple:
+        return (self.task, self.method, self.trial, self.seed, self.disturb)
+
+
+def trial_seed(run_seed: int, task: str, trial: int) -> int:
+    """A seed that depends on the run seed, the task and the trial number, not on the method."""
+    return zlib.crc32(f"{run_seed}:{task}:{trial}".encode()) & 0x7FFFFFFF
+
+
+def plan_trials(tasks: Iterable[str], methods: Iterable[Method], trials: int, run_seed: int,
+                disturb: tuple[str, ...] = ()) -> list[Trial]:
+    """Every (task, trial, method) in an order that finishes whole tasks early (useful partial reports)."""
+    methods = list(methods)
+    return [Trial(t, m.name, i, trial_seed(run_seed, t, i), tuple(disturb))
+            for t in tasks for i in range(trials) for m in methods]
+
+
+def row_key(row: dict) -> tuple:
+    return (row["task"], row["method"], row["trial"], row["seed"], tuple(row.get("disturb", ())))
+
+
+def load_results(out: Path) -> list[dict]:
+    """The trials already recorded in OUT. A line cut short by a killed run is dropped from the file."""
+    path = Path(out) / RESULTS
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        data = data[: data.rfind(b"\n") + 1]
+        path.write_bytes(data)  # keep appends line-aligned
+    rows = []
+    for n, line in enumerate(data.decode().splitlines(), 1):
+        if line.strip():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{path}:{n}: not a JSON line ({e.msg}); move the file away to start afresh") from e
+    return rows
+
+
+class ResultLog:
+    """Appends one JSON line per trial and makes it durable before the next one is counted."""
+
+    def __init__(self, out: Path) -> None:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        self._f = open(Path(out) / RESULTS, "a", encoding="utf-8")  # noqa: SIM115 (kept open for the run)
+
+    def append(self, row: dict) -> None:
+        self._f.write(json.dumps(row, sort_keys=True) + "\n")
+        self._f.flush()
+        os.fsync(self._f.fileno())
+
+    def close(self) -> None:
+        self._f.close()
+
+
+# -- worker side --------------------------------------------------------------------------------------------------
+_context = None
+
+
+def _init_worker() -> None:
+    # Each worker holds its own SWI-Prolog engine and models; loading them once per process, not per trial.
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    global _context
+    from affordkb.tasks.executor import WorkerContext
+
+    _context = WorkerContext()
+
+
+def run_trial_in_worker(trial: Trial) -> dict:
+    """Runs one trial in this process; an exception becomes a failed trial that names it."""
+    from affordkb.tasks.executor import error_row, run_trial
+
+    if _context is None:
+        _init_worker()
+    try:
+        return run_trial(trial, _context)
+    except Exception as e:  # a trial that breaks must not end the run; its row says what broke
+        return error_row(trial, e)
+
+
+# -- the run ------------------------------------------------------------------------------------------------------
+def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
+        on_row: Callable[[dict], None] | None = None) -> list[dict]:
+    """Runs the trials not yet in OUT and returns every row for them (old and new)."""
+    done = {row_key(r): r for r in load_results(out)}
+    todo = [t for t in trials if t.key not in done]
+    log = ResultLog(out)
+    bar = _progress(len(trials), len(trials) - len(todo), progress)
+    try:
+        if workers <= 1:
+            _init_worker()
+            for t in todo:
+                _record(run_trial_in_worker(t), done, log, bar, on_row)
+        else:
+            _run_pool(todo, workers, done, log, bar, on_row)
+    finally:
+        log.close()
+        bar.close()
+    return [done[t.key] for t in trials if t.key in done]
+
+
+def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, on_row) -> None:
+    # spawn, not fork: a forked child would inherit the parent's Prolog and GL state.
+    ctx = multiprocessing.get_context("spawn")
+    queue, crashes = list(todo), {}
+    while queue:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
+            running: dict = {}
+            _feed(pool, queue, running, workers * 2)
+            try:
+                while running:
+                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        running.pop(f)
+                        _record(f.result(), done, log, bar, on_row)
+                    _feed(pool, queue, running, workers * 2)
+            except BrokenProcessPool:
+                # A worker died in native code. Which of its trials did it is unknown, so all unfinished ones
+                # go round again in a fresh pool; one that has now broken two pools is recorded as an error.
+                from affordkb.tasks.executor import error_row
+
+                lost = [t for f, t in running.items() if not f.done() or f.exception() is not None]
+                print(f"affordkb run: a worker process died; {len(lost)} trials go to a fresh pool", file=sys.stderr)
+                for t in lost:
+                    crashes[t.key] = crashes.get(t.key, 0) + 1
+                    if crashes[t.key] >= 2:
+                        _record(error_row(t, RuntimeError("a worker process died twice while running it")),
+                                done, log, bar, on_row)
+                    else:
+                        queue.insert(0, t)
+
+
+def _feed(pool, queue: list[Trial], running: dict, depth: int) -> None:
+    """Keeps a few trials per worker in flight, no more, so a crash loses little."""
+    while queue and len(running) < depth:
+        t = queue.pop(0)
+        running[pool.submit(run_trial_in_worker, t)] = t
+
+
+def _record(row: dict, done: dict, log: ResultLog, bar, on_row) -> None:
+    key = row_key(row)
+    if key in done:
+        return
+    done[key] = row
+    log.append(row)
+    bar.update(1)
+    bar.set_postfix_str(f"{row['task']} {row['method']} #{row['trial']}: {'ok' if row['success'] else 'fail'}")
+    if on_row is not None:
+        on_row(row)
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="trial", file=sys.stderr, disable=not enabled,
+                dynamic_ncols=True, desc="trials")
