@@ -1,5 +1,6 @@
 :- module(akb_bridge,
           [ py_query/6,            % +GoalText, +Scene, +Max, +Seconds, +Inferences, -Json
+            py_safe_query/8,       % +GoalText, +Scene, +Max, +Seconds, +Inferences, +Text, +Stack, -Json
             py_apply/4,            % +Graph, +AddNTriples, +DelNTriples, -Json
             py_replace/3,          % +Graph, +NTriples, -Json
             py_graph_triples/2,    % +Graph, -Json
@@ -21,6 +22,7 @@ language tags exact.
 :- use_module(library(apply)).
 :- use_module(library(lists)).
 :- use_module(library(yall)).
+:- use_module(sandbox).
 
 % rdf11's literal operators, to read answers that rules return as rdf11 values.
 :- op(110, xfx, @).
@@ -32,27 +34,55 @@ language tags exact.
 %   return up to Max answers as JSON `{"ok":true,"vars":[...],"answers":[...],"more":Bool}`, or
 %   `{"ok":false,"error":{"kind":K,"message":M,...}}`. Seconds and Inferences bound the proof.
 py_query(Text, Scene, Max, Seconds, Inferences, Json) :-
-    catch(query_dict(Text, Scene, Max, Seconds, Inferences, Dict), E, error_dict(E, Text, Dict)),
+    catch(query_dict(trusted, Text, Scene, Max, Seconds, Inferences, Dict), E, error_dict(E, Text, Dict)),
     json_text(Dict, Json).
 
-query_dict(Text, Scene0, Max0, Seconds0, Inferences0, _{ok:true, vars:Names, answers:Rows, more:More}) :-
+%!  py_safe_query(+GoalText, +Scene, +Max, +Seconds, +Inferences, +TextLimit, +StackLimit, -Json) is det.
+%
+%   py_query/6 for goals from untrusted clients: the goal is read in akb_sandbox's query module and
+%   refused unless akb_sandbox accepts it; it runs with text of at most TextLimit characters per
+%   concatenation and the stacks bounded by StackLimit bytes, and its answers' text by TextLimit.
+%   A refusal is `{"ok":false,"error":{"kind":"refused","message":Why,"predicate":PI}}`.
+py_safe_query(Text, Scene, Max, Seconds, Inferences, TextLimit, StackLimit, Json) :-
+    catch(( maplist(text_number, [TextLimit, StackLimit], [TL, SL]),
+            query_dict(sandboxed(TL, SL), Text, Scene, Max, Seconds, Inferences, Dict) ),
+          E, error_dict(E, Text, Dict)),
+    json_text(Dict, Json).
+
+query_dict(Mode, Text, Scene0, Max0, Seconds0, Inferences0, _{ok:true, vars:Names, answers:Rows, more:More}) :-
     maplist(text_number, [Max0, Seconds0, Inferences0], [Max, Seconds, Inferences]),
     atom_string(Scene, Scene0),
-    read_goal(Text, Goal, Bindings),
+    mode_goal(Mode, Text, M, Goal, Bindings),
     include(named_var, Bindings, Shown),
     maplist([Name=Var, Name, Var]>>true, Shown, Names, Vars),
-    (   Scene == '' -> Scoped = user:Goal ; Scoped = akb_graph:in_scene(Scene, user:Goal) ),
+    (   Scene == '' -> Scoped = M:Goal ; Scoped = akb_graph:in_scene(Scene, M:Goal) ),
     N is Max + 1,
     % Encoding counts against the limits too: a huge answer must not hold the engine thread.
     call_with_time_limit(Seconds,
-        ( call_with_inference_limit(once(findnsols(N, Vars, Scoped, Found0)), Inferences, Why),
+        ( call_with_inference_limit(once(mode_call(Mode, findnsols(N, Vars, Scoped, Found0))), Inferences, Why),
           (   Why == inference_limit_exceeded -> throw(inference_limit_exceeded) ; true ),
           (   acyclic_term(Found0) -> true ; domain_error(acyclic_answer, Text) ),
           length(Found0, Len),
           (   Len > Max -> More = true, length(Found, Max), append(Found, _, Found0)
           ;   More = false, Found = Found0
           ),
+          mode_check_answer(Mode, Found),
           maplist(encode_row, Found, Rows) )).
+
+mode_goal(trusted, Text, user, Goal, Bindings) :-
+    read_goal(Text, Goal, Bindings).
+mode_goal(sandboxed(_, _), Text, M, Goal, Bindings) :-
+    query_module(M),
+    sandboxed_goal(Text, Goal, Bindings).
+
+:- meta_predicate mode_call(+, 0).
+mode_call(trusted, Goal) :- call(Goal).
+mode_call(sandboxed(TextLimit, StackLimit), Goal) :- sandboxed_call(Goal, TextLimit, StackLimit).
+
+mode_check_answer(trusted, _).
+mode_check_answer(sandboxed(TextLimit, _), Found) :-
+    answer_text_size(Found, Chars),
+    (   Chars > TextLimit -> throw(error(resource_error(answer_text), context(answer, Chars))) ; true ).
 
 text_number(T, N) :- ( number(T) -> N = T ; number_string(N, T) ).
 
@@ -104,6 +134,14 @@ error_dict(E, Text, _{ok:false, error:Err}) :-
 error_kind(error(syntax_error(What), string(S, Pos)), syntax, _{what:What, line:L, column:C}) :- !,
     line_column(S, Pos, L, C).
 error_kind(error(syntax_error(What), _), syntax, _{what:What}) :- !.
+error_kind(error(permission_error(call, sandboxed, PI), context(_, Why)), refused, _{predicate:S, why:Why}) :-
+    string(Why), !,
+    format(string(S), "~q", [PI]).
+error_kind(error(permission_error(call, sandboxed, PI), _), refused, _{predicate:S, why:Why}) :- !,
+    format(string(S), "~q", [PI]),
+    Why = "not on the sandbox's list of safe predicates (files, shell, network, halt and the like)".
+error_kind(error(instantiation_error, sandbox(_, _)), refused, _{why:Why}) :- !,
+    Why = "the sandbox cannot tell which predicate a goal built at run time would call".
 error_kind(time_limit_exceeded, time_limit, _{}) :- !.
 error_kind(inference_limit_exceeded, inference_limit, _{}) :- !.
 error_kind(error(existence_error(procedure, PI), _), unknown_predicate, _{predicate:S}) :- !,
@@ -120,6 +158,16 @@ line_column(S, Pos, Line, Col) :-
     string_length(LastLine, C0),
     Col is C0 + 1.
 
+message_text(error(permission_error(call, sandboxed, PI), context(_, Why)), Msg) :- string(Why), !,
+    format(string(Msg), "Refused ~q: ~w", [PI, Why]).
+message_text(error(permission_error(call, sandboxed, PI), _), Msg) :- !,
+    format(string(Msg), "Refused ~q: not on the sandbox's list of safe predicates", [PI]).
+message_text(error(instantiation_error, sandbox(_, _)), Msg) :- !,
+    Msg = "Refused: the sandbox cannot tell which predicate a goal built at run time (a variable goal) would call".
+message_text(error(resource_error(text_length), context(PI, N)), Msg) :- !,
+    format(string(Msg), "~q would build text of ~D characters, more than the query's text limit", [PI, N]).
+message_text(error(resource_error(answer_text), context(answer, N)), Msg) :- !,
+    format(string(Msg), "The answers hold ~D characters of text, more than the query's text limit", [N]).
 message_text(inference_limit_exceeded, "Inference limit exceeded: the goal ran too long (or loops)") :- !.
 message_text(error(existence_error(procedure, PI), _), Msg) :- !,
     format(string(Msg), "Unknown procedure: ~q", [PI]).

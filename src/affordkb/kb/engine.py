@@ -19,6 +19,10 @@ from affordkb.kb.terms import python_value
 DEFAULT_TIME_LIMIT_S = 5.0
 DEFAULT_INFERENCE_LIMIT = 50_000_000
 DEFAULT_MAX_ANSWERS = 1000
+# Sandboxed goals (from untrusted clients) also bound their memory: the longest text one concatenation
+# (and all answers together) may hold, and the Prolog stacks.
+DEFAULT_TEXT_LIMIT = 1_000_000
+DEFAULT_STACK_LIMIT = 256 * 1024 * 1024
 
 
 @dataclass
@@ -157,6 +161,9 @@ class PrologEngine:
         limit: int = DEFAULT_MAX_ANSWERS,
         time_limit: float = DEFAULT_TIME_LIMIT_S,
         inference_limit: int = DEFAULT_INFERENCE_LIMIT,
+        sandboxed: bool = False,
+        text_limit: int = DEFAULT_TEXT_LIMIT,
+        stack_limit: int = DEFAULT_STACK_LIMIT,
     ) -> Answers:
         """Prove goal (Prolog text such as "grasp_part(pouring, mug0, P)") and return its answers.
 
@@ -166,16 +173,23 @@ class PrologEngine:
             limit: at most this many answers.
             time_limit: seconds before the goal is stopped.
             inference_limit: logical inferences before the goal is stopped.
+            sandboxed: the goal comes from an untrusted client: run it under library(sandbox) in a module
+                of its own (src/affordkb/kb/sandbox.pl), with text_limit and stack_limit bounding its
+                memory. A refused goal raises QueryError of kind "refused" whose details say why.
+            text_limit: (sandboxed) characters one concatenation, and all answers together, may hold.
+            stack_limit: (sandboxed) bytes of Prolog stacks the goal may use.
 
         Raises:
-            QueryError: the goal could not be read, called an unknown predicate, or hit a limit.
+            QueryError: the goal could not be read, called an unknown predicate, hit a limit, or was refused.
         """
         from affordkb.kb.namespace import scene_graph_iri
 
         graph = str(scene_graph_iri(scene)) if scene else ""
-        reply = self.call_json(
-            "py_query", goal, graph, str(int(limit)), repr(float(time_limit)), str(int(inference_limit))
-        )
+        bounds = [str(int(limit)), repr(float(time_limit)), str(int(inference_limit))]
+        if sandboxed:
+            reply = self.call_json("py_safe_query", goal, graph, *bounds, str(int(text_limit)), str(int(stack_limit)))
+        else:
+            reply = self.call_json("py_query", goal, graph, *bounds)
         if not reply["ok"]:
             err = reply["error"]
             details = {k: v for k, v in err.items() if k not in ("kind", "message")}
