@@ -4,6 +4,7 @@
             collision_free/2,      % ?ObjectOrPart, +Scene
             collision_threshold/2, % +Object, -Threshold
             gripped/1,             % ?Object
+            risk_exceeded/2,       % +Object, -Reason
             replan_needed/2        % ?Object, -Reason
           ]).
 /** <module> Collision risk and the replan decision
@@ -82,13 +83,21 @@ gripped(Name) :-
     resolve(Name, O),
     distinct(O, triple(_, akb:holds, O)).
 
-%!  replan_needed(?Object, -Reason) is nondet.
+%!  risk_exceeded(+Object, -Reason) is semidet.
 %
-%   Object is gripped and the largest risk on it exceeds its threshold; Reason is
-%   risk(Target, Risk, Threshold).
-replan_needed(Name, risk(Target, Risk, Threshold)) :-
-    gripped(Name),
+%   The largest risk on an edge from Object exceeds Object's threshold, gripped or not; Reason is
+%   risk(Target, Risk, Threshold). The execution monitor asks this while the hand is still on its way
+%   to Object (nothing is held yet), and replan_needed/2 once Object is held.
+risk_exceeded(Name, risk(Target, Risk, Threshold)) :-
     resolve(Name, O),
     max_risk(O, Target, Risk),
     collision_threshold(O, Threshold),
     Risk > Threshold.
+
+%!  replan_needed(?Object, -Reason) is nondet.
+%
+%   Object is gripped and the largest risk on it exceeds its threshold; Reason is
+%   risk(Target, Risk, Threshold).
+replan_needed(Name, Reason) :-
+    gripped(Name),
+    risk_exceeded(Name, Reason).

@@ -29,6 +29,10 @@ test(plate_free_with_own_threshold) :-
     in_scene(t_risk, collision_free(plate2, scene)).
 test(free_by_scene_id) :-
     collision_free(plate2, t_risk).
+test(exceeded_without_grip, [Reason == risk('https://w3id.org/affordkb#cup1', 0.85, 0.8)]) :-
+    in_scene(t_risk, risk_exceeded(bottle0, Reason)).
+test(no_edge_from_object_not_exceeded, fail) :-
+    in_scene(t_risk, risk_exceeded(plate2, _)).
 
 :- end_tests(risk).
 
@@ -43,5 +47,7 @@ test(below_threshold_no_replan, fail) :-
     in_scene(t_risk_low, replan_needed(_, _)).
 test(free) :-
     in_scene(t_risk_low, collision_free(bottle0, scene)).
+test(below_threshold_not_exceeded, fail) :-
+    in_scene(t_risk_low, risk_exceeded(bottle0, _)).
 
 :- end_tests(risk_low).

@@ -26,7 +26,12 @@ ROBOT_BASE = np.array([-0.56, 0.0, 0.912])  # robosuite's Panda base in the tabl
 
 @dataclass
 class Execution:
-    """What happened when the Panda executed a plan."""
+    """What happened when the Panda executed a plan.
+
+    ``part`` is the part the finger pads touch in the simulation when the grasp holds (the plan's label
+    when no pad touches a part geom); ``planned_part`` is the plan's label. ``replans`` counts the
+    monitor's triggers that led to a new plan; ``triggers`` holds them all (sim.monitor.Trigger).
+    """
 
     success: bool
     attempts: int
@@ -38,6 +43,11 @@ class Execution:
     grip_force: float | None = None
     lifted_cm: float | None = None
     log: list[str] = field(default_factory=list)
+    replans: int = 0
+    triggers: list = field(default_factory=list)
+    planned_part: str | None = None
+    kb_seconds: float = 0.0  # in the store and the rules, over every monitored control step
+    steps: int = 0  # control steps, over every attempt
 
 
 class Pipeline:
@@ -64,6 +74,8 @@ class Pipeline:
         self.cameras = None  # one offscreen renderer per environment, made on the first render
         self.frame = None
         self.graph: SceneGraph | None = None
+        self.skills = None  # the live Skills after execute (the object held), for carry and the caller
+        self.monitors: list = []  # the execution monitors of the last execute and carries since
 
     def reset(self) -> None:
         """Build (or reset) the simulated scene to its fixed initial state and let it settle."""
@@ -75,8 +87,12 @@ class Pipeline:
             self.env.reset()
         self.env.settle()
 
-    def perceive(self, target: str | None = None, time_s: float = 0.0) -> SceneGraph:
-        """Render the camera, build the scene graph and write it (as a diff) into the scene's graph."""
+    def perceive(self, target: str | None = None, time_s: float = 0.0, held: str | None = None) -> SceneGraph:
+        """Render the camera, build the scene graph and write it (as a diff) into the scene's graph.
+
+        `target` is the object about to be grasped and `held` the one in the hand (risk edges go from it,
+        and it is written as held: akb:holds).
+        """
         from affordkb.sim.camera import Cameras
 
         if self.env is None:
@@ -84,7 +100,7 @@ class Pipeline:
         if self.cameras is None:
             self.cameras = Cameras(self.env, width=self.size, height=self.size)
         self.frame = frame_from_sim(self.cameras.render(self.camera), time=time_s)
-        self.graph = self.builder.build(self.frame, target=target)
+        self.graph = self.builder.build(self.frame, target=target, held=held)
         self.writer.write(self.graph)
         return self.graph
 
@@ -104,35 +120,219 @@ class Pipeline:
         checker = CollisionChecker.from_env(self.env, preshape=False)
         return self.planner.plan(self.scene, task, target, checker, method), target, checker
 
-    def execute(self, plan: GraspPlan, attempts: int = 5, callback=None) -> Execution:
+    def execute(self, plan: GraspPlan, attempts: int = 5, callback=None, monitor: bool = True, prepare=None,
+                max_replans: int = 3, disturbances=()) -> Execution:
         """Pick with the ranked grasps in turn: an unreachable or failed grasp resets the scene and tries the
-        next one (at most `attempts`)."""
-        from affordkb.kb.params import param
-        from affordkb.sim import measure
-        from affordkb.sim.gripper import force_limited_grip
-        from affordkb.sim.skills import Pose, Skills
+        next one (at most `attempts`).
 
-        log = []
+        Args:
+            callback: A Skills step callback of the caller's, called every control step before the monitor.
+            monitor: Run the execution monitor (sim.monitor): a trigger stops the skill, the hand rises to
+                the safe height, the scene is perceived again and planned again (GraspPlanner, same task and
+                method) from where things are now, and the pick continues with the new plan's best grasp
+                (at most `max_replans` times per attempt; one more trigger fails the attempt).
+            prepare: `prepare(skills) -> Outcome`, run before each attempt's pick (after the reset, for
+                attempts after the first), e.g. opening a door; a failed prepare fails the attempt.
+            disturbances: sim.disturb objects: step callbacks (Push), PoseNoise (on the monitor's poses),
+                ArmError (on the commanded grasp).
+
+        After a successful execute the object is held and lifted and `self.skills` is the live Skills.
+        """
+        from affordkb.sim.disturb import split
+        from affordkb.sim.monitor import ExecutionMonitor, compose
+        from affordkb.sim.skills import Skills
+
+        log: list[str] = []
+        self.monitors = []
         if not plan.ranked:
             return Execution(False, 0, None, None, "no acceptable grasp", log=["no acceptable grasp to execute"])
-        last = "no attempt"
+        steps_cb, noise, arm = split(disturbances)
+        last, total_replans, triggers, steps = "no attempt", 0, [], 0
         for i, c in enumerate(plan.ranked[:attempts], 1):
             if i > 1:
                 self.reset()
-            z0 = float(self.env.object_pose(plan.object)[0][2])
-            skills = Skills(self.env, callback=callback)
-            t0 = time.perf_counter()
-            # A force-limited grip: the position servo would squeeze a thin handle far less than a body.
-            with force_limited_grip(self.env, param("grip_force")):
-                out = skills.pick(plan.object, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()))
+                for d in steps_cb:
+                    getattr(d, "rearm", lambda: None)()
+            mon = ExecutionMonitor(self, plan.object, noise=noise) if monitor else None
+            if mon is not None:
+                self.monitors.append(mon)
+            skills = self.skills = Skills(self.env, callback=compose(callback, *steps_cb, mon))
+            if prepare is not None:
+                if mon is not None:
+                    mon.enabled = False  # the preparation is not the pick: it has no planned path to watch
+                out = prepare(skills)
+                if mon is not None:
+                    mon.enabled = True
+                    mon.resync()
+                if not out.ok:
+                    log.append(f"attempt {i}: preparation {out.skill} failed: {out.reason.value}")
+                    last = f"preparation failed: {out.reason.value}"
+                    continue
+            result = self._pick(plan, c, skills, mon, arm, max_replans, log, i)
+            steps += skills.steps
+            if mon is not None:
+                triggers += mon.triggers
+                total_replans += result.replans
+            if result.success:
+                result.triggers, result.replans, result.steps = triggers, total_replans, steps
+                result.kb_seconds = sum(m.kb_seconds for m in self.monitors)
+                result.log = log
+                return result
+            last = result.reason
+        return Execution(False, min(attempts, len(plan.ranked)), None, None, last, log=log, replans=total_replans,
+                         triggers=triggers, kb_seconds=sum(m.kb_seconds for m in self.monitors), steps=steps)
+
+    def _pick(self, plan: GraspPlan, c, skills, mon, arm, max_replans: int, log: list[str], attempt: int) -> Execution:
+        """One attempt: pick with candidate `c`, replanning on the monitor's triggers."""
+        from affordkb.kb.params import param
+        from affordkb.sim import measure
+        from affordkb.sim.gripper import force_limited_grip
+        from affordkb.sim.skills import Outcome, Pose, Reason
+
+        z0 = float(self.env.object_pose(plan.object)[0][2])
+        t0 = time.perf_counter()
+        replans = 0
+        # A force-limited grip: the position servo would squeeze a thin handle far less than a body.
+        with force_limited_grip(self.env, param("grip_force")):
+            while True:
+                pose = Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy())
+                for a in arm:
+                    pose = a.apply(pose)
+                if mon is not None:
+                    mon.set_pick(c.pose, skills.p.pregrasp_standoff, skills.p.lift_height, c.width)
+                # After a replan the arm is wherever the trigger left it: plan its configuration (IK) for the
+                # new grasp rather than rotating there under OSC from a posture made for the old one.
+                out = skills.pick(plan.object, pose, plan_arm=True if replans else None)
+                if out.reason is not Reason.ABORTED or mon is None or not mon.triggered:
+                    break
+                trig = mon.triggers[-1]
+                log.append(f"attempt {attempt}: monitor trigger at step {trig.step} ({trig.skill}): {trig.reason}")
+                if replans >= max_replans:
+                    out = Outcome("pick", Reason.ABORTED, out.steps, {"failed": "replan limit"})
+                    log.append(f"attempt {attempt}: replan limit ({max_replans}) reached")
+                    break
+                replans += 1
                 held = measure.grasp_held(self.env, plan.object)
-                lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
-                force = measure.grip_force(self.env, plan.object).mean
-            log.append(f"attempt {i}: grasp {c.id} on the {c.part}: {out.reason.value} "
-                       f"({out.steps} control steps, {time.perf_counter() - t0:.1f} s), lifted {lifted:.1f} cm")
-            last = out.reason.value
-            if out.ok and held:
-                slip = out.detail.get("slip")
-                return Execution(True, i, c.id, c.part, "ok", slip and slip.max_mm, slip and slip.max_deg,
-                                 force, lifted, log)
-        return Execution(False, min(attempts, len(plan.ranked)), None, None, last, log=log)
+                new = self._replan(plan, skills, mon, held)
+                if held:  # the grasp is made: only the lift is left, and replanning the grasp would undo it
+                    out = skills.lift(plan.object, max(0.0, z0 + skills.p.lift_height - skills.current_pose().pos[2]))
+                    break
+                if not new.ranked:
+                    log.append(f"attempt {attempt}: replan {replans} found no acceptable grasp")
+                    return Execution(False, attempt, None, None, "no acceptable grasp after replan", replans=replans,
+                                     planned_part=c.part)
+                log.append(f"attempt {attempt}: replan {replans}: grasp {new.best.id} on the {new.best.part} "
+                           f"(was {c.id} on the {c.part})")
+                c = new.best
+            held = measure.grasp_held(self.env, plan.object)
+            lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
+            force = measure.grip_force(self.env, plan.object).mean
+        log.append(f"attempt {attempt}: grasp {c.id} on the {c.part}: {out.reason.value} "
+                   f"({out.steps} control steps, {time.perf_counter() - t0:.1f} s), lifted {lifted:.1f} cm")
+        if out.ok and held:
+            slip = out.detail.get("slip")
+            part = touched_part(self.env, plan.object) or c.part
+            return Execution(True, attempt, c.id, part, "ok", slip and slip.max_mm, slip and slip.max_deg,
+                             force, lifted, replans=replans, planned_part=c.part)
+        return Execution(False, attempt, None, None, out.reason.value, replans=replans, planned_part=c.part)
+
+    def _replan(self, plan: GraspPlan, skills, mon, held: bool) -> GraspPlan | None:
+        """After a trigger: rise to the safe height (unmonitored), perceive again, plan again if not held."""
+        self.retreat(skills, mon, held)
+        t = float(self.env.sim.data.time)
+        if held:
+            self.perceive(held=plan.object, time_s=t)
+            mon.resync()
+            return None
+        self.perceive(target=plan.object, time_s=t)
+        mon.resync()
+        new, _target, _checker = self.plan(plan.task, plan.object, plan.method)
+        return new
+
+    def retreat(self, skills, mon=None, held: bool = False):
+        """Straight up until the grip site is `safe_height` above the table (the monitor paused)."""
+        from affordkb.sim.monitor import monitor_params
+
+        mp = monitor_params()
+        cur = skills.current_pose()
+        z = max(float(cur.pos[2]), self.layout.table_top + mp["safe_height"])
+        if mon is not None:
+            mon.enabled = False
+        try:
+            target = skills._cmd.shifted((0.0, 0.0, z - float(skills._cmd.pos[2])))
+            if held:
+                return skills._carry(target, mon.obj if mon is not None else None, "retreat", speed=mp["retreat_speed"])
+            return skills.move_to(target, skill="retreat", speed=mp["retreat_speed"], pos_tol=0.02)
+        finally:
+            if mon is not None:
+                mon.enabled = True
+                mon.set_free()
+
+    def carry(self, obj: str, action, monitor: bool = True, max_replans: int = 3, disturbances=(),
+              allow=()):
+        """Run `action(skills) -> Outcome` on the held object (after a successful execute) under the monitor.
+
+        `action` is e.g. ``lambda sk: sk.put_in(obj, host)`` or ``lambda sk: sk.place_object(obj, pos)``;
+        `allow` names what the object may come near by design (the host it goes into or onto), else the
+        monitor would stop every placement as it arrives.
+
+        What "replan" means for a carry: on a trigger the action stops, the hand rises straight up to the
+        safe height (sim/params.json monitor.safe_height above the table), the scene is perceived again
+        (with the object held) and the action runs again from there, so its straight path now starts
+        above what was in the way. At most `max_replans` times; one more trigger fails with ABORTED.
+        The outcome's detail holds "replans" and "triggers".
+        """
+        from affordkb.sim import measure
+        from affordkb.sim.disturb import split
+        from affordkb.sim.monitor import ExecutionMonitor, compose
+        from affordkb.sim.skills import Outcome, Reason
+
+        skills = self.skills
+        if skills is None:
+            raise RuntimeError("carry needs a held object: call execute first")
+        steps_cb, noise, _arm = split(disturbances)
+        mon = ExecutionMonitor(self, obj, noise=noise, allow=allow) if monitor else None
+        if mon is not None:
+            mon.set_free()
+            self.monitors.append(mon)
+        user = skills.callback
+        skills.callback = compose(*steps_cb, mon)
+        replans, steps0 = 0, skills.steps
+        try:
+            while True:
+                out = action(skills)
+                if out.reason is not Reason.ABORTED or mon is None or not mon.triggered or replans >= max_replans:
+                    break
+                if not measure.grasp_held(self.env, obj):
+                    break  # let go already: there is nothing left to carry
+                replans += 1
+                self._replan(_Held(obj), skills, mon, held=True)
+        finally:
+            skills.callback = user
+        triggers = mon.triggers if mon is not None else []
+        return Outcome(out.skill, out.reason, skills.steps - steps0,
+                       {**out.detail, "replans": replans, "triggers": triggers})
+
+
+@dataclass
+class _Held:
+    """What _replan needs of a plan when only the held object matters."""
+
+    object: str
+
+
+def touched_part(env, obj: str) -> str | None:
+    """The part of `obj` the finger pads touch: the one both pads touch, else the one with most pad contacts."""
+    from affordkb.sim import measure
+
+    left, right = measure.pad_geoms(env)
+    model = env.objects[obj]
+    best, best_n = None, 0
+    for part in model.model.parts:
+        ids = np.array([env.sim.model.geom_name2id(g) for g in model.part_geoms(part.name)], dtype=int)
+        if len(ids) == 0:
+            continue
+        n = int(measure.in_contact(env, left, ids)) + int(measure.in_contact(env, right, ids))
+        if n > best_n:
+            best, best_n = part.name, n
+    return best

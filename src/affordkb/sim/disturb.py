@@ -1,0 +1,133 @@
+"""Disturbances that test the execution monitor: perception pose noise, a pushed neighbour, arm error.
+
+- :class:`PoseNoise` perturbs the object poses the monitor perceives (a pipeline or monitor option);
+- :class:`Push` is a step callback that moves a neighbour once, mid-execution (free-joint qpos or qvel);
+- :class:`ArmError` offsets the pose the arm is commanded to grasp at (a pipeline option).
+
+Each is seeded, so a trial sees the same disturbance every time it is run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+@dataclass
+class PoseNoise:
+    """Gaussian noise on perceived object poses: sigma_m per axis on position, sigma_deg per axis on rotation."""
+
+    sigma_m: float
+    sigma_deg: float = 0.0
+    seed: int = 0
+    rng: np.random.Generator = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def perturb(self, pose: np.ndarray) -> np.ndarray:
+        """A noisy copy of a 4x4 world pose."""
+        out = pose.copy()
+        out[:3, 3] += self.rng.normal(0.0, self.sigma_m, 3)
+        if self.sigma_deg > 0:
+            rv = np.radians(self.rng.normal(0.0, self.sigma_deg, 3))
+            out[:3, :3] = Rotation.from_rotvec(rv).as_matrix() @ pose[:3, :3]
+        return out
+
+
+@dataclass
+class Push:
+    """Moves ``neighbour`` once, at control step ``at_step`` of the running Skills.
+
+    ``offset`` (m, world) is added to its free joint's position (a sudden shove); ``velocity`` (m/s,
+    world) is set as its free joint's linear velocity (a push it then slides under). ``fired_at`` is the
+    step it happened (None before); :meth:`rearm` lets it fire again (after a scene reset).
+    """
+
+    neighbour: str
+    at_step: int
+    offset: tuple[float, float, float] | None = None
+    velocity: tuple[float, float, float] | None = None
+    fired_at: int | None = None
+
+    def __post_init__(self) -> None:
+        if (self.offset is None) == (self.velocity is None):
+            raise ValueError("give a Push either an offset or a velocity")
+
+    @classmethod
+    def toward(cls, env, neighbour: str, point, distance: float, at_step: int) -> Push:
+        """A shove of ``distance`` (m) horizontally from the neighbour's origin toward ``point`` (world)."""
+        d = np.asarray(point, dtype=float)[:2] - env.object_pose(neighbour)[0][:2]
+        d = d / np.linalg.norm(d)
+        return cls(neighbour, at_step, offset=(float(d[0] * distance), float(d[1] * distance), 0.0))
+
+    def __call__(self, skills, skill: str) -> bool:
+        if self.fired_at is None and skills.steps >= self.at_step:
+            self.apply(skills.env)
+            self.fired_at = skills.steps
+        return False  # a disturbance never stops the skill itself
+
+    def apply(self, env) -> None:
+        joint = env.objects[self.neighbour].free_joint
+        if joint is None:
+            raise ValueError(f"{self.neighbour} is fixed: it has no free joint to push")
+        d = env.sim.data
+        if self.offset is not None:
+            q = np.array(d.get_joint_qpos(joint), dtype=float)
+            q[:3] += self.offset
+            d.set_joint_qpos(joint, q)
+            d.set_joint_qvel(joint, np.zeros(6))
+        else:
+            v = np.array(d.get_joint_qvel(joint), dtype=float)
+            v[:3] = self.velocity
+            d.set_joint_qvel(joint, v)
+        env.sim.forward()
+
+    def rearm(self) -> None:
+        self.fired_at = None
+
+
+@dataclass
+class ArmError:
+    """An execution error of the arm: the grasp it is commanded to is off by ``offset_m``.
+
+    The offset is horizontal, in a direction drawn from ``seed`` (or ``direction``, world), and applies to
+    the whole pick (pre-grasp, approach, close, lift follow the offset grasp): the arm goes where the
+    error sends it while the monitor still expects the planned path.
+    """
+
+    offset_m: float
+    seed: int = 0
+    direction: tuple[float, float, float] | None = None
+
+    @property
+    def offset(self) -> np.ndarray:
+        if self.direction is not None:
+            d = np.asarray(self.direction, dtype=float)
+        else:
+            a = np.random.default_rng(self.seed).uniform(0.0, 2 * np.pi)
+            d = np.array([np.cos(a), np.sin(a), 0.0])
+        return self.offset_m * d / np.linalg.norm(d)
+
+    def apply(self, pose):
+        """The commanded pose: a :class:`~affordkb.sim.skills.Pose` shifted by the error."""
+        return pose.shifted(self.offset)
+
+
+def split(disturbances) -> tuple[list, PoseNoise | None, list[ArmError]]:
+    """Step callbacks, the pose noise (at most one) and the arm errors among a list of disturbances."""
+    steps, noise, arm = [], None, []
+    for d in disturbances:
+        if isinstance(d, PoseNoise):
+            if noise is not None:
+                raise ValueError("give at most one PoseNoise")
+            noise = d
+        elif isinstance(d, ArmError):
+            arm.append(d)
+        elif callable(d):
+            steps.append(d)
+        else:
+            raise TypeError(f"not a disturbance: {d!r}")
+    return steps, noise, arm

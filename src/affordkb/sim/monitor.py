@@ -1,0 +1,414 @@
+"""Execution monitor: eq. 2's collision risk of the manipulated object, updated in the KB every control step.
+
+The paper: "During execution, if max_j rho_ij > tau_coll, the system triggers a replan." Each control
+step the monitor
+
+1. places every object at its simulated (ground-truth) pose, optionally with perception pose noise;
+2. scores rho_ij with perception/risk.py (eq. 2, FCL) from the object i to every neighbour j. Before the
+   grasp the hand is what moves: its swept volume along the rest of the planned motion (open on the way
+   in, closed on the lift) is the trajectory term, d_ij the object's distance to j. Once the object is
+   held, d_ij is from the object and the hand, and the sweep looks ahead along the hand's motion;
+3. writes only the risk edges whose value moved (more than risk_tolerance, or across the threshold) into
+   the store, as the scene writer's `risk_<source>_<target>` nodes, and marks the object gripped
+   (akb:holds) when it is held;
+4. asks the rules: `replan_needed/2` once the object is held, `risk_exceeded/2` while the hand is still
+   on its way (nothing is gripped yet, so replan_needed/2 cannot hold);
+5. returns True (the skill stops) on a yes, and logs a :class:`Trigger` with the rules' reason.
+
+Used as a Skills step callback: ``Skills(env, callback=monitor)``; no monitor = no callback.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from rdflib import RDF, Literal
+
+from affordkb.grasp.geometry import ObjectGeometry
+from affordkb.grasp.gripper import PandaHand
+from affordkb.kb.namespace import AKB
+from affordkb.kb.params import param
+from affordkb.perception.risk import Body, RiskEdge, body, risk_edges
+from affordkb.sim import measure
+from affordkb.sim.params import PARAMS_FILE
+
+GRIPPER = AKB.gripper0  # the agent perception names when it writes akb:holds
+# The pick's skills in order, each with the hand pose it ends at (see Skills.pick).
+PICK_SKILLS = ("pregrasp", "approach", "close", "lift")
+
+
+@lru_cache(maxsize=1)
+def monitor_params() -> dict[str, float]:
+    """The "monitor" section of sim/params.json (gains and horizons of the monitor and of replanning)."""
+    raw = json.loads(PARAMS_FILE.read_text())["monitor"]
+    return {k: float(v) for k, v in raw.items() if not k.startswith("_")}
+
+
+@dataclass(frozen=True)
+class Trigger:
+    """One replan the monitor asked for."""
+
+    step: int  # control step of the Skills instance
+    skill: str
+    object: str
+    neighbour: str
+    risk: float
+    threshold: float
+    reason: str
+    held: bool = False
+
+    def __str__(self) -> str:
+        return self.reason
+
+
+@dataclass
+class Write:
+    """One store transaction of the monitor: the triples it added and removed."""
+
+    step: int
+    added: int
+    removed: int
+    edges: tuple[str, ...]  # neighbours whose edge changed
+
+
+@dataclass
+class _Tracked:
+    """A neighbour's collision body, built once at ``pose0`` and moved since (rebuilt if a joint moves)."""
+
+    body: Body
+    pose0: np.ndarray
+    joints: tuple[float, ...]
+    vertices: list[np.ndarray] = field(default_factory=list)  # the pieces' vertices at pose0
+
+
+def compose(*callbacks: Callable | None) -> Callable:
+    """One step callback that calls each in turn (all of them, every step); True if any asks to stop."""
+    cbs = [c for c in callbacks if c is not None]
+
+    def call(skills, skill: str) -> bool:
+        stop = False
+        for c in cbs:
+            stop = bool(c(skills, skill)) or stop
+        return stop
+    return call
+
+
+class ExecutionMonitor:
+    """The closed loop of the paper's Sec. III-D as a Skills step callback.
+
+    Args:
+        pipeline: The :class:`~affordkb.pipeline.Pipeline` (its env, store, scene writer, engine, graph).
+        obj: The object being picked or carried (the source of the risk edges).
+        noise: A :class:`~affordkb.sim.disturb.PoseNoise` on the perceived object poses, or None.
+        every: Monitor every n-th control step (1: every step).
+        allow: Objects the monitored body may come near by design (the container it is put in).
+
+    Attributes:
+        triggers: Every trigger, in order. ``triggered`` is the last step's verdict.
+        steps: Control steps seen; ``checked`` of them were monitored.
+        kb_seconds: Time spent in the store (validated writes, mirrored into Prolog) and in the rules.
+        geometry_seconds: Time spent placing bodies and scoring eq. 2 (FCL).
+        writes: One :class:`Write` per store transaction.
+        enabled: False makes the callback a no-op (it still counts steps).
+    """
+
+    def __init__(self, pipeline, obj: str, *, noise=None, every: int = 1, allow: Iterable[str] = ()) -> None:
+        self.pipeline = pipeline
+        self.env = pipeline.env
+        self.obj = obj
+        self.noise = noise
+        self.every = max(1, int(every))
+        self.enabled = True
+        self.hand = PandaHand.load()
+        self.p = monitor_params()
+        self.tol = param("risk_tolerance")
+        self.triggers: list[Trigger] = []
+        self.writes: list[Write] = []
+        self.triggered = False
+        self.steps = self.checked = 0
+        self.kb_seconds = self.geometry_seconds = 0.0
+        self.step_kb_seconds: list[float] = []  # per monitored step
+        self.waypoints: list[tuple[str, np.ndarray]] = []
+        self.held = False
+        self.last_edges: list[RiskEdge] = []
+        self._phase = 0
+        self._prev_hand: np.ndarray | None = None
+        self._segments: dict[tuple[int, int], list[np.ndarray]] = {}
+        self._closed: float | None = None
+        graph = pipeline.graph
+        perceived = {o.name for o in graph.objects} if graph is not None else set(self.env.objects)
+        # Only objects the scene graph knows can be edge targets (the shapes want a typed object).
+        self.neighbours = sorted(n for n in self.env.objects if n != obj and n in perceived)
+        supports = {b for a, prop, b in (graph.relations if graph is not None else ())
+                    if a == obj and prop in (AKB.on, AKB["in"], AKB.inside)}
+        self.exclude = frozenset(supports | set(allow))
+        self._tracked: dict[str, _Tracked] = {}
+        self._obj_body: _Tracked | None = None
+        self.threshold = self._threshold()
+        self.resync()
+
+    # -- set-up ------------------------------------------------------------------------------------
+    def _threshold(self) -> float:
+        rows = self.pipeline.engine.query(f"collision_threshold({self.obj}, T)", scene=self.pipeline.scene).rows
+        return float(rows[0]["T"]) if rows else param("tau_coll")
+
+    def resync(self) -> None:
+        """Take the KB's current risk edges and grip from the scene writer (after a perception write)."""
+        cur = self.pipeline.writer.current
+        self._edge_triples: dict[str, set] = {}
+        src = AKB[self.obj]
+        nodes = {s for s, p, o in cur if p == AKB.source and o == src}
+        for s, p, o in cur:
+            if s in nodes:
+                self._edge_triples.setdefault(str(s), set()).add((s, p, o))
+        self._kb_risk = {}
+        for node, ts in self._edge_triples.items():
+            target = next(o for _s, p, o in ts if p == AKB.target)
+            score = next((o for _s, p, o in ts if p == AKB.riskScore), None)
+            self._kb_risk[str(target).split("#")[-1]] = (node, float(score) if score is not None else 0.0)
+        self._kb_held = (GRIPPER, AKB.holds, src) in cur
+
+    def set_pick(self, grasp: np.ndarray, standoff: float, lift: float, width: float | None = None) -> None:
+        """The planned pick path (4x4 grip-site poses) whose rest the hand's swept volume covers.
+
+        The hand opens fully on the way in and lifts closed on the object (`width` wide), as the planner
+        checks it.
+        """
+        pre = grasp.copy()
+        pre[:3, 3] -= standoff * grasp[:3, 2]
+        up = grasp.copy()
+        up[:3, 3] += (0.0, 0.0, lift)
+        self.waypoints = [("pregrasp", pre), ("approach", grasp), ("close", grasp), ("lift", up)]
+        self._closed = None if width is None else width + self.hand.clearance
+        self._phase = 0
+        self._segments.clear()
+
+    def set_free(self) -> None:
+        """No planned path: the swept volume looks ahead along the hand's measured motion."""
+        self.waypoints = []
+        self._segments.clear()
+
+    # -- the callback --------------------------------------------------------------------------------
+    def __call__(self, skills, skill: str) -> bool:
+        self.steps += 1
+        self.triggered = False
+        if not self.enabled or self.steps % self.every:
+            return False
+        self.checked += 1
+        t0 = time.perf_counter()
+        hand = self._hand_pose(skills)
+        held = measure.grasp_held(self.env, self.obj)
+        edges = self._score(hand, held, skill)
+        t1 = time.perf_counter()
+        # Without a planned pick, an object out of the hand is not being manipulated: write, do not ask.
+        reason = self._kb_step(edges, held, skills.steps, ask=held or bool(self.waypoints))
+        t2 = time.perf_counter()
+        self.geometry_seconds += t1 - t0
+        self.kb_seconds += t2 - t1
+        self.step_kb_seconds.append(t2 - t1)
+        self.held, self.last_edges = held, edges
+        if reason is None:
+            return False
+        target, risk, threshold = reason
+        text = (f"max risk {risk:.2f} on {self.obj} towards {target} exceeds tau_coll {threshold:.2f} "
+                f"({'held' if held else 'hand approaching'}, {skill}, step {skills.steps})")
+        self.triggers.append(Trigger(skills.steps, skill, self.obj, target, risk, threshold, text, held))
+        self.triggered = True
+        return True
+
+    @property
+    def kb_ms_per_step(self) -> float:
+        return 1e3 * self.kb_seconds / max(1, self.checked)
+
+    # -- geometry ---------------------------------------------------------------------------------------
+    def _hand_pose(self, skills) -> np.ndarray:
+        cur = skills.current_pose()
+        t = np.eye(4)
+        t[:3, :3], t[:3, 3] = cur.rot, cur.pos
+        return t
+
+    def _gap(self) -> float:
+        idx = self.env.robots[0]._ref_gripper_joint_pos_indexes["right"]
+        q = self.env.sim.data.qpos[idx]
+        return float(abs(q[0] - q[1]))
+
+    def _perceived(self, name: str) -> np.ndarray:
+        t = self.env.object_pose_matrix(name)
+        return self.noise.perturb(t) if self.noise is not None else t
+
+    def _track(self, name: str) -> Body:
+        """The neighbour's body where it is (perceived) now: moved, or rebuilt when one of its joints moved."""
+        model = self.env.layout.model(name)
+        joints = tuple(round(self.env.joint_position(name, b.name), 3) for b in model.bodies if b.joint is not None)
+        tr = self._tracked.get(name)
+        pose = self._perceived(name)
+        if tr is None or tr.joints != joints:
+            geom = ObjectGeometry.from_sim(self.env, name)
+            true = self.env.object_pose_matrix(name)
+            tr = _Tracked(body(name, [m.vertices for _p, m in geom.all_pieces]), true, joints)
+            self._tracked[name] = tr
+        tr.body.move(pose @ np.linalg.inv(tr.pose0))
+        return tr.body
+
+    def _hand_pieces(self, pose: np.ndarray, gap: float) -> list[np.ndarray]:
+        return list(self.hand.corners(pose, gap))
+
+    def _monitored(self) -> Body:
+        """The body whose distance to each neighbour is d_ij of eq. 2: the object i, held or not.
+
+        The hand enters eq. 2 through its swept volume (the trajectory term), not its distance: at a
+        grasp in clutter the palm stands within a centimetre of neighbours on paths the planner found
+        clear, and rho exceeds tau_coll below 1.1 cm (exp(-20 d) > 0.8), so the hand's distance would
+        stop every such pick.
+        """
+        return self._track_object()
+
+    def _track_object(self) -> Body:
+        if self._obj_body is None:
+            geom = ObjectGeometry.from_sim(self.env, self.obj)
+            verts = [np.asarray(m.vertices) for _p, m in geom.all_pieces]
+            self._obj_body = _Tracked(body(self.obj, verts), self.env.object_pose_matrix(self.obj), (), verts)
+        tr = self._obj_body
+        tr.body.move(self._perceived(self.obj) @ np.linalg.inv(tr.pose0))
+        return tr.body
+
+    def _object_vertices(self) -> list[np.ndarray]:
+        """The object's pieces where it is now (true pose: it moves with the hand that carries it)."""
+        tr = self._obj_body if self._obj_body is not None else None
+        if tr is None:
+            self._track_object()
+            tr = self._obj_body
+        delta = self.env.object_pose_matrix(self.obj) @ np.linalg.inv(tr.pose0)
+        return [v @ delta[:3, :3].T + delta[:3, 3] for v in tr.vertices]
+
+    def _path(self, hand: np.ndarray, skill: str) -> list[np.ndarray]:
+        """The hand's poses from now to the end of the planned motion (or a short look-ahead)."""
+        if self.waypoints:
+            names = [n for n, _ in self.waypoints]
+            if skill in names and names.index(skill) >= self._phase:
+                self._phase = names.index(skill)
+            elif skill not in names and self._phase == 0:
+                pass  # reconfigure, before the pre-grasp: all of the path is ahead
+            return [hand] + [p for _n, p in self.waypoints[self._phase:]]
+        prev, self._prev_hand = self._prev_hand, hand
+        if prev is None:
+            return [hand]
+        ahead = hand.copy()
+        steps = self.p["lookahead_s"] * self.env.control_freq
+        ahead[:3, 3] += (hand[:3, 3] - prev[:3, 3]) * steps
+        return [hand, ahead]
+
+    def _sweep(self, path: list[np.ndarray], closed_from: int, held: bool) -> Body | None:
+        """The hand swept along the path, open, and closed from segment `closed_from` on (the lift); a held
+        object is swept with it (translated with the hand)."""
+        pieces = []
+        if held and len(path) > 1:
+            now = self._object_vertices()
+            for a, b in zip(path, path[1:]):
+                move = b[:3, 3] - path[0][:3, 3]
+                if np.linalg.norm(b[:3, 3] - a[:3, 3]) >= self.p["still_m"]:
+                    start = a[:3, 3] - path[0][:3, 3]
+                    pieces += [np.vstack([v + start, v + move]) for v in now]
+        for i, (a, b) in enumerate(zip(path, path[1:])):
+            gap = self.hand.usable_opening if i < closed_from or self._closed is None else self._closed
+            if np.linalg.norm(a[:3, 3] - b[:3, 3]) < self.p["still_m"]:
+                continue
+            key = (i, len(path))
+            # Segments between planned waypoints do not change; only the first (from the hand) does.
+            if i > 0 and key in self._segments:
+                pieces += self._segments[key]
+                continue
+            seg = [np.vstack([ca, cb]) for ca, cb in zip(self._hand_pieces(a, gap), self._hand_pieces(b, gap))]
+            if i > 0:
+                self._segments[key] = seg
+            pieces += seg
+        return body("gripper_path", pieces) if pieces else None
+
+    def _score(self, hand: np.ndarray, held: bool, skill: str) -> list[RiskEdge]:
+        bodies = [self._monitored()] + [self._track(n) for n in self.neighbours]
+        path = self._path(hand, skill)
+        # The last segment of a planned pick is the lift, made with the fingers closed on the object.
+        closed_from = len(path) - 2 if self.waypoints else len(path)
+        sweep = self._sweep(path, closed_from, held)
+        return risk_edges(bodies, source=self.obj, path=sweep, exclude=self.exclude).edges
+
+    # -- knowledge base ---------------------------------------------------------------------------------
+    def _kb_step(self, edges: list[RiskEdge], held: bool, step: int, ask: bool = True
+                 ) -> tuple[str, float, float] | None:
+        """Write what changed, then ask the rules. Returns (neighbour, risk, threshold) on a replan."""
+        added, removed, changed = self._diff(edges, held)
+        if added or removed:
+            p = self.pipeline
+            with p.store.transaction(p.scene, source=f"execution monitor, step {step}") as tx:
+                tx.remove_all(removed)
+                tx.add_all(added)
+            p.writer.current.difference_update(removed)
+            p.writer.current.update(added)
+            self.writes.append(Write(step, len(added), len(removed), tuple(changed)))
+        if not ask:
+            return None
+        pred = "replan_needed" if held else "risk_exceeded"
+        rows = self.pipeline.engine.query(f"{pred}({self.obj}, risk(T, R, Th))", scene=self.pipeline.scene,
+                                          limit=1).rows
+        if not rows:
+            return None
+        r = rows[0]
+        return str(r["T"]).split("#")[-1], float(r["R"]), float(r["Th"])
+
+    def _diff(self, edges: list[RiskEdge], held: bool) -> tuple[list, list, list[str]]:
+        now = Literal(float(self.env.sim.data.time))
+        src = AKB[self.obj]
+        new = {e.target: round(e.risk, 3) for e in edges}
+        added, removed, changed = [], [], []
+        for target in sorted(set(new) | set(self._kb_risk)):
+            node_name, old = self._kb_risk.get(target, (str(AKB[f"risk_{self.obj}_{target}"]), None))
+            node = AKB[node_name.split("#")[-1]]
+            r = new.get(target)
+            if r is not None and old is not None and not self._moved(old, r):
+                continue
+            old_triples = self._edge_triples.pop(node_name, set())
+            if r is None:  # fell below risk_floor: the edge goes, as perception would drop it
+                removed += old_triples
+                self._kb_risk.pop(target, None)
+            else:
+                keep = {(node, RDF.type, AKB.CollisionRisk), (node, AKB.source, src), (node, AKB.target, AKB[target])}
+                triples = keep | {(node, AKB.riskScore, Literal(r)), (node, AKB.time, now)}
+                removed += old_triples - triples
+                added += triples - old_triples
+                self._edge_triples[node_name] = triples
+                self._kb_risk[target] = (node_name, r)
+            changed.append(target)
+        if held != self._kb_held:
+            grip = [(GRIPPER, RDF.type, AKB.Gripper), (GRIPPER, AKB.holds, src)]
+            (added if held else removed).extend(grip)
+            self._kb_held = held
+        return added, removed, changed
+
+    def _moved(self, old: float, new: float) -> bool:
+        """Rewrite an edge when its risk moved more than the tolerance, or crossed the threshold."""
+        return abs(new - old) > self.tol or (new > self.threshold) != (old > self.threshold)
+
+
+@dataclass
+class MonitorReport:
+    """What a monitored run spent and saw (for bench/task_runs.py)."""
+
+    steps: int
+    checked: int
+    kb_seconds: float
+    geometry_seconds: float
+    writes: int
+    triples_written: int
+    triggers: list[Trigger] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, monitors: Iterable[ExecutionMonitor]) -> MonitorReport:
+        ms = list(monitors)
+        return cls(sum(m.steps for m in ms), sum(m.checked for m in ms), sum(m.kb_seconds for m in ms),
+                   sum(m.geometry_seconds for m in ms), sum(len(m.writes) for m in ms),
+                   sum(w.added + w.removed for m in ms for w in m.writes), [t for m in ms for t in m.triggers])

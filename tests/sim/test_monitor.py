@@ -1,0 +1,161 @@
+"""The execution monitor on a real scene: MuJoCo physics, FCL risk (eq. 2), the store and SWI-Prolog's rules.
+
+One clutter scene (seed 0): the mug is picked by its body with the fingers closing along x; the bottle
+at x 0.22 stands 9 cm off. Pushed 5.5 cm toward the mug it stands in the path of the hand's +x finger.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from affordkb.kb.namespace import AKB
+
+pytestmark = pytest.mark.slow
+
+OBJ, NEIGHBOUR = "mug0", "bottle0"
+PUSH = (-0.055, 0.04, 0.0)  # into the +x finger's path, 1.4 cm clear of the mug's body
+
+
+@pytest.fixture(scope="module")
+def scene(engine):
+    from affordkb.pipeline import Pipeline
+
+    p = Pipeline("clutter", engine=engine, encoder="lexical")
+    p.reset()
+    p.perceive(target=OBJ)
+    plan, _t, _c = p.plan("pick_and_place", OBJ, "full")
+    assert plan.best.part == "body" and abs(plan.best.pose[0, 0]) > 0.9  # fingers close along world x
+    return p, plan
+
+
+def fresh(scene):
+    p, plan = scene
+    p.reset()
+    p.perceive(target=OBJ)
+    return p, plan
+
+
+def hand_at_close(p, record: dict):
+    """A step callback that notes the grip site when the fingers start to close."""
+    def cb(skills, skill):
+        if skill == "close" and "close" not in record:
+            record["close"] = skills.current_pose().pos.copy()
+    return cb
+
+
+def test_no_trigger_without_a_push(scene):
+    p, plan = fresh(scene)
+    seen: dict = {}
+    r = p.execute(plan, callback=hand_at_close(p, seen))
+    assert r.success, r.log
+    assert r.triggers == [] and r.replans == 0 and r.attempts == 1
+    m = p.monitors[0]
+    assert m.steps == m.checked == r.steps > 50
+    assert m.kb_seconds > 0 and len(m.step_kb_seconds) == m.checked
+    # Held and lifted: the KB says the gripper holds the mug, so replan_needed/2 applies.
+    assert p.engine.query(f"gripped({OBJ})", scene=p.scene)
+    assert r.part == "body" == r.planned_part
+    assert np.linalg.norm(seen["close"] - plan.best.pose[:3, 3]) < 0.006
+
+
+def test_push_into_the_path_triggers_a_replan_that_picks(scene):
+    from affordkb.sim.disturb import Push
+
+    p, plan = fresh(scene)
+    push = Push(NEIGHBOUR, at_step=10, offset=PUSH)
+    r = p.execute(plan, disturbances=[push])
+    assert push.fired_at == 10
+    assert r.triggers, r.log
+    t = r.triggers[0]
+    assert (t.object, t.neighbour, t.held) == (OBJ, NEIGHBOUR, False)
+    assert t.risk > t.threshold == pytest.approx(0.8)
+    assert t.step >= 10 and t.skill == "pregrasp"
+    assert NEIGHBOUR in t.reason and "tau_coll" in t.reason and f"{t.risk:.2f}" in t.reason
+    assert any("monitor trigger" in line and NEIGHBOUR in line for line in r.log)
+    # The replan took another grasp, from where the arm was, and it held.
+    assert r.success and r.attempts == 1 and r.replans >= 1, r.log
+    assert r.grasp_id != plan.best.id
+    assert any(line.startswith("attempt 1: replan 1: grasp") for line in r.log)
+
+
+def test_kb_gets_only_changed_risk_edges(scene):
+    from affordkb.sim.monitor import ExecutionMonitor
+    from affordkb.sim.skills import Skills
+
+    p, plan = fresh(scene)
+    m = ExecutionMonitor(p, OBJ)
+    m.set_pick(plan.best.pose, 0.1, 0.3, plan.best.width)
+    sk = Skills(p.env)
+    before = p.store.triples(p.scene)
+    assert m(sk, "pregrasp") is False
+    after = p.store.triples(p.scene)
+    assert len(m.writes) == 1
+    changed = (after - before) | (before - after)
+    assert changed and len(changed) == m.writes[0].added + m.writes[0].removed
+    risk_nodes = {s for s, _p, o in after | before if o == AKB.CollisionRisk}
+    assert {s for s, _p, _o in changed} <= risk_nodes  # nothing but risk edges
+    # Nothing moved: the next step writes nothing, and still asks the rules.
+    kb_calls = len(m.step_kb_seconds)
+    assert m(sk, "pregrasp") is False
+    assert len(m.writes) == 1 and p.store.triples(p.scene) == after and len(m.step_kb_seconds) == kb_calls + 1
+    # The store holds what the monitor scored (to the tolerance), and what the scene writer thinks it holds.
+    rows = p.engine.query(f"collision_risk({OBJ}, T, R)", scene=p.scene).rows
+    kb = {str(r["T"]).split("#")[-1]: r["R"] for r in rows}
+    assert kb.keys() == {e.target for e in m.last_edges}
+    assert all(abs(kb[e.target] - e.risk) <= m.tol + 1e-3 for e in m.last_edges)
+    assert p.store.triples(p.scene) == p.writer.current
+
+
+def test_a_monitored_run_writes_far_less_than_every_step(scene):
+    p, plan = fresh(scene)
+    r = p.execute(plan)
+    m = p.monitors[0]
+    assert r.success and 0 < len(m.writes) < m.checked / 2
+    # Each write is a handful of triples (an edge's score and time, or the grip), never the scene.
+    assert max(w.added + w.removed for w in m.writes) <= 5 * len(m.neighbours) + 2
+    assert p.store.triples(p.scene) == p.writer.current
+    assert (AKB.gripper0, AKB.holds, AKB[OBJ]) in p.writer.current
+
+
+def test_pose_noise_moves_the_perceived_risk(scene):
+    from affordkb.sim.disturb import PoseNoise
+    from affordkb.sim.monitor import ExecutionMonitor
+    from affordkb.sim.skills import Skills
+
+    p, plan = fresh(scene)
+    sk = Skills(p.env)
+    risks = {}
+    for label, noise in (("clean", None), ("noisy", PoseNoise(0.01, 2.0, seed=1))):
+        m = ExecutionMonitor(p, OBJ, noise=noise)
+        m.set_pick(plan.best.pose, 0.1, 0.3, plan.best.width)
+        xs = []
+        for _ in range(20):
+            m(sk, "pregrasp")
+            xs.append(max(e.risk for e in m.last_edges))
+        risks[label] = np.array(xs)
+    assert np.ptp(risks["clean"]) == 0.0  # the same state scores the same
+    assert np.std(risks["noisy"]) > 0.01
+
+
+def test_arm_error_shifts_the_grasp(scene):
+    from affordkb.sim.disturb import ArmError
+
+    p, plan = fresh(scene)
+    seen: dict = {}
+    err = ArmError(0.015, direction=(0.0, 1.0, 0.0))
+    r = p.execute(plan, attempts=1, monitor=False, callback=hand_at_close(p, seen), disturbances=[err])
+    off = seen["close"] - plan.best.pose[:3, 3]
+    assert np.linalg.norm(off[:2] - [0.0, 0.015]) < 0.006, (off, r.log)
+    assert r.triggers == [] and p.monitors == []
+
+
+def test_carry_places_the_held_mug(scene):
+    p, plan = fresh(scene)
+    assert p.execute(plan).success
+    goal = np.array([-0.12, -0.04, p.layout.table_top])  # clear: 6 cm and more from the others
+    out = p.carry(OBJ, lambda sk: sk.place_object(OBJ, goal))
+    assert out.ok, out
+    assert out.detail["replans"] == 0 and out.detail["triggers"] == []
+    assert np.linalg.norm(p.env.object_pose(OBJ)[0][:2] - goal[:2]) < 0.03
+    assert not p.engine.query(f"gripped({OBJ})", scene=p.scene)  # let go: the KB no longer says held
