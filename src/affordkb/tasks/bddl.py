@@ -29,6 +29,8 @@ Our extensions (LIBERO files never need them; see also ``docs`` in the suite's R
   deformable).
 - ``(:grasp_part (knife_1 handle) ...)``: the part class the object must be held by for the trial to
   count (checked by the executor on the part the fingers touch), e.g. a knife by its handle.
+- ``(:clutter (mug_1 6 8))``: surround the object with 6 to 8 distractors drawn from the seed (the
+  scene builder's clutter ring); they are not named in the file and take no part in the goal.
 
 Malformed input raises :class:`BDDLError`, whose message starts with ``file:line:`` and names what is
 wrong.
@@ -43,8 +45,6 @@ from pathlib import Path
 from typing import Union
 
 DEFAULT_TASK = "PickAndPlaceTask"
-# Part classes of the simulation's models (affordkb.sim.objects.model.PART_CLASSES), lower-case -> class.
-_VARIANTS = ("slippery", "small", "soft", "deformable")
 
 # Arity of the predicates LIBERO defines (libero/envs/predicates); others are kept with any arity >= 1.
 ARITY = {"on": 2, "in": 2, "open": 1, "close": 1, "turnon": 1, "turnoff": 1, "up": 1, "printjointstate": 1,
@@ -167,6 +167,7 @@ class TaskSpec:
         task: Affordance task for the grasp planner (extension ``:task``).
         variants: Object -> simulation variant (extension ``:variants``).
         grasp_parts: Object -> part class it must be held by (extension ``:grasp_part``).
+        clutter: Object -> (fewest, most) distractors around it (extension ``:clutter``).
     """
 
     problem: str
@@ -183,6 +184,7 @@ class TaskSpec:
     task: str = DEFAULT_TASK
     variants: dict[str, str] = field(default_factory=dict)
     grasp_parts: dict[str, str] = field(default_factory=dict)
+    clutter: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     @property
     def goal_atoms(self) -> list[Atom]:
@@ -331,12 +333,14 @@ class _Parser:
         goal = self.goal(goal_items[0], names)
 
         known = {":domain", ":language", ":fixtures", ":objects", ":regions", ":obj_of_interest", ":init", ":goal",
-                 ":task", ":variants", ":grasp_part"}
+                 ":task", ":variants", ":grasp_part", ":clutter"}
         task = self.task(sections[":task"]) if ":task" in sections else DEFAULT_TASK
         variants = self.pairs(sections[":variants"], objects, "variant") if ":variants" in sections else {}
+        known_variants = _variants()
         for obj, v in variants.items():
-            if v not in _VARIANTS:
-                raise self.err(sections[":variants"], f"unknown variant {v!r} for {obj}; known: {', '.join(_VARIANTS)}")
+            if v not in known_variants:
+                raise self.err(sections[":variants"],
+                               f"unknown variant {v!r} for {obj}; known: {', '.join(known_variants)}")
         parts = self.pairs(sections[":grasp_part"], objects, "part") if ":grasp_part" in sections else {}
         part_classes = _part_classes()
         for obj, p in list(parts.items()):
@@ -344,10 +348,11 @@ class _Parser:
                 raise self.err(sections[":grasp_part"],
                                f"unknown part class {p!r} for {obj}; known: {', '.join(part_classes.values())}")
             parts[obj] = part_classes[p]
+        clutter = self.clutter(sections[":clutter"], objects) if ":clutter" in sections else {}
         extra = {k[1:]: _raw(v)[1:] for k, v in sections.items() if k not in known}
         return TaskSpec(problem=problem, domain=domain, language=language, regions=regions, fixtures=fixtures,
                         objects=objects, obj_of_interest=ooi, init=init, goal=goal, extra=extra, source=self.source,
-                        task=task, variants=variants, grasp_parts=parts)
+                        task=task, variants=variants, grasp_parts=parts, clutter=clutter)
 
     # -- sections --------------------------------------------------------------------------------------------------
     def single(self, sec: _List, what: str) -> str:
@@ -518,6 +523,21 @@ class _Parser:
         return out
 
 
+    def clutter(self, sec: _List, objects: dict[str, str]) -> dict[str, tuple[int, int]]:
+        out: dict[str, tuple[int, int]] = {}
+        for it in sec.items[1:]:
+            if not isinstance(it, _List) or len(it.items) != 3:
+                raise self.err(it, "(:clutter (object fewest most) ...): expected an object and two counts")
+            obj = self.name(it.items[0], "an object name")
+            if obj not in objects:
+                raise self.err(it, f":clutter: {obj} is not declared in :objects")
+            lo, hi = (self.number(v, ":clutter's count") for v in it.items[1:])
+            if lo != int(lo) or hi != int(hi) or not 0 <= lo <= hi:
+                raise self.err(it, f":clutter: counts must be whole numbers with 0 <= fewest <= most, found {lo} {hi}")
+            out[obj] = (int(lo), int(hi))
+        return out
+
+
 @lru_cache(maxsize=1)
 def known_tasks() -> dict[str, str]:
     """Task classes of kb/tasks.ttl, lower-case name -> class name (``cuttingtask`` -> ``CuttingTask``)."""
@@ -525,6 +545,13 @@ def known_tasks() -> dict[str, str]:
 
     text = (root() / "kb" / "tasks.ttl").read_text(encoding="utf-8")
     return {t.lower(): t for t in re.findall(r"^akb:(\w+Task)\b", text, flags=re.MULTILINE)}
+
+
+@lru_cache(maxsize=1)
+def _variants() -> tuple[str, ...]:
+    from affordkb.sim.objects.registry import VARIANTS
+
+    return tuple(v for v in VARIANTS if v)
 
 
 @lru_cache(maxsize=1)
