@@ -117,6 +117,18 @@ def _spec(objects: str, init: str, regions: str = "", goal: str = "(And (On a_1 
 
 
 @needs_sim
+def test_on_a_host_without_regions_stacks_on_its_top():
+    from affordkb.sim.objects.geometry import object_facts
+    from affordkb.tasks.scenes import layout_from_spec
+
+    spec = parse_bddl(_spec("a_1 - mug b_1 - cookie_box", "(On b_1 main_table_r) (On a_1 b_1)"))
+    lay = layout_from_spec(spec, 0).layout
+    top, box = lay.placement("a_1"), lay.placement("b_1")
+    assert top.support == "b_1" and top.pos[:2] == box.pos[:2]
+    assert top.pos[2] == pytest.approx(box.pos[2] + object_facts(lay.model("b_1")).bbox_hi[2] + 0.002)
+
+
+@needs_sim
 def test_bad_scenes_are_refused_clearly():
     from affordkb.tasks.scenes import SceneError, layout_from_spec
 

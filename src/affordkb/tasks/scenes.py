@@ -287,8 +287,13 @@ class _Layout:
         """Stands the objects put On a host without regions on its top (as builtin.stacked_scene does)."""
         for name, host in self.stacked:
             hp, hm = layout.placement(host), layout.model(host)
+            scales = {}
+            if self.b.randomize:  # the same per-object factors the builder draws for what it places
+                r = self.params.scene.randomize
+                scales = {"friction_scale": float(self.rng.uniform(*r["friction"])),
+                          "density_scale": float(self.rng.uniform(*r["density"]))}
             model = make_object(self.cats[name], name, rng=self.rng, variant=self.spec.variants.get(name, ""),
-                                params=self.params)
+                                params=self.params, **scales)
             top = hp.pos[2] + object_facts(hm).bbox_hi[2]
             pos = (hp.pos[0], hp.pos[1], top - object_facts(model).bbox_lo[2] + self.params.scene.drop_height)
             layout = dataclasses.replace(layout, models=layout.models + (model,),
