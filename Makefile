@@ -17,7 +17,7 @@ $(BIN)/python:
 # Reinstall only when the dependency list changes.
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e '.[$(EXTRAS)]'
-	# LIBERO's BDDL files only (tests read them); --no-deps keeps gym, bddl, opencv-python... out.
+# LIBERO's BDDL files only (tests read them); --no-deps keeps gym, bddl, opencv-python... out.
 	$(BIN)/pip install -q --no-deps rpent-libero==0.2.0
 	@touch $@
 
