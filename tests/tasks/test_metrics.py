@@ -49,7 +49,7 @@ def test_methods_resolve_with_ablations_and_refuse_unknown_names():
 
 
 def test_trial_seeds_do_not_depend_on_the_method():
-    trials = runner.plan_trials(["cut", "use-tool"], resolve_methods(["geometry,full"]), 3, run_seed=7)
+    trials = runner.plan_trials(["cut", "use_tool_functional_grasp"], resolve_methods(["geometry,full"]), 3, run_seed=7)
     by = {}
     for t in trials:
         by.setdefault((t.task, t.trial), set()).add(t.seed)
@@ -70,8 +70,8 @@ def test_results_file_drops_a_line_cut_short_by_a_kill(tmp_path):
 
 
 def test_report_puts_the_papers_numbers_beside_ours(tmp_path):
-    rows = [row("pick-from-clutter", m, i, i % 2 == 0) for m in ("geometry", "full") for i in range(4)]
-    text = report.markdown(rows, "affordkb run pick-from-clutter")
+    rows = [row("pick_from_clutter", m, i, i % 2 == 0) for m in ("geometry", "full") for i in range(4)]
+    text = report.markdown(rows, "affordkb run pick_from_clutter")
     assert "| Geometry-only | 4 | 50 [45] |" in text
     assert "| Ours (full) | 4 | 50 [95] |" in text
     files = report.write_report(rows, tmp_path)

@@ -17,7 +17,7 @@ PAPER_TABLE_III = {
     "com": (68, 35, 91),
     "full": (95, 2, 98),
 }
-CLUTTER_TASK = "pick-from-clutter"
+CLUTTER_TASK = "pick_from_clutter"  # tasks.suite.CLUTTER (not imported: suite needs no report)
 
 
 def _f(x: float | None, digits: int = 0) -> str:

@@ -1,0 +1,118 @@
+"""`affordkb run`: batch task runs and their reports (kept here so cli.py stays a list of commands)."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+HELP = "run suite tasks for several methods, in parallel and resumable, and write the paper's tables"
+
+EPILOG = """\
+examples:
+  affordkb run suite --trials 20 --method geometry,full --workers 2 --out runs/table4
+  affordkb run pick_from_clutter --trials 20 --method geometry,collision,com,full --out runs/table3
+  affordkb run cut_avoid_blade_grasp use_tool_functional_grasp --trials 5 --ablate rules --out runs/ablation
+  affordkb run --report-only --out runs/table4
+
+Trials append to OUT/trials.jsonl as they finish; run the same command again to resume an interrupted
+run (trials already recorded are skipped). Every method sees the same initial state for a given
+(seed, task, trial). The report is OUT/report.md with OUT/table3.png and OUT/table4.png.
+"""
+
+
+def add_parser(sub) -> None:
+    import argparse
+
+    from affordkb.tasks.methods import ABLATIONS, METHODS
+
+    sp = sub.add_parser("run", help=HELP, description=HELP, epilog=EPILOG,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sp.set_defaults(func=cmd_run)
+    sp.add_argument("tasks", nargs="*", metavar="SUITE|TASK",
+                    help="'suite' (all 16 tasks) or task slugs; `affordkb run --list` names them")
+    sp.add_argument("--list", action="store_true", help="list the suite's tasks and the methods, then stop")
+    sp.add_argument("--trials", type=int, default=20, help="trials per task and method (default 20, as the paper)")
+    sp.add_argument("--method", action="append", default=[], metavar="M[,M...]",
+                    help=f"methods to compare (repeatable or comma list): {', '.join(METHODS)} "
+                         "(default geometry,full)")
+    sp.add_argument("--ablate", action="append", default=[], metavar="PART[,PART...]",
+                    help=f"also run the full method without this part: {', '.join(ABLATIONS)}")
+    sp.add_argument("--disturb", default="", metavar="D[,D...]",
+                    help="disturbances in every trial: noise (perception pose noise), push (a neighbour pushed "
+                         "toward the gripper's path mid-execution), arm (an execution error on the arm); default none")
+    sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                    help="worker processes (default: min(2, cores))")
+    sp.add_argument("--seed", type=int, default=0, help="run seed: initial states derive from it (default 0)")
+    sp.add_argument("--out", default="runs/tasks", metavar="DIR",
+                    help="results and report go here (default runs/tasks)")
+    sp.add_argument("--report-only", action="store_true", help="only rebuild the report from OUT/trials.jsonl")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _list() -> int:
+    from affordkb.tasks.methods import METHODS
+    from affordkb.tasks.suite import SUITE
+
+    print("tasks:")
+    for t in SUITE.values():
+        print(f"  {t.slug:28s} {t.title}{'  (reasoning)' if t.reasoning else ''}")
+    print("methods:")
+    for m in METHODS.values():
+        print(f"  {m.name:28s} {m.title} (planner {m.planner}, monitor {'on' if m.monitor else 'off'})")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from affordkb.cli import CLIError
+
+    try:
+        return _run(args)
+    except (ValueError, KeyError) as e:
+        # KeyError's text is the repr of its message: show the message itself.
+        raise CLIError(e.args[0] if e.args else str(e)) from None
+
+
+def _run(args) -> int:
+    from affordkb.tasks import report, runner
+    from affordkb.tasks.methods import resolve_methods
+    from affordkb.tasks.suite import resolve_tasks
+
+    if args.list:
+        return _list()
+    out = Path(args.out)
+    command = "affordkb " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "affordkb run"
+    if args.report_only:
+        rows = runner.load_results(out)
+        if not rows:
+            raise ValueError(f"no trials recorded in {out / runner.RESULTS}")
+    else:
+        if not args.tasks:
+            raise ValueError("name the tasks to run: 'suite' or task slugs (see `affordkb run --list`)")
+        if args.trials < 1 or args.workers < 1:
+            raise ValueError("--trials and --workers must be at least 1")
+        tasks = [t.slug for t in resolve_tasks(args.tasks)]
+        methods = resolve_methods(args.method or ["geometry,full"], args.ablate)
+        disturb = tuple(d.strip() for d in args.disturb.split(",") if d.strip())
+        _check_disturb(disturb)
+        trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb)
+        before = len([t for t in trials if t.key in {runner.row_key(r) for r in runner.load_results(out)}])
+        print(f"affordkb run: {len(trials)} trials ({len(tasks)} tasks x {len(methods)} methods x {args.trials}), "
+              f"{before} already in {out / runner.RESULTS}, {args.workers} workers", file=sys.stderr)
+        t0 = time.perf_counter()
+        rows = runner.run(trials, out, workers=args.workers, progress=not args.quiet)
+        print(f"affordkb run: {len(trials) - before} trials in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    files = report.write_report(rows, out, command)
+    print(report.markdown(rows, command))
+    print("wrote " + ", ".join(str(f) for f in files), file=sys.stderr)
+    return 0
+
+
+def _check_disturb(disturb: tuple[str, ...]) -> None:
+    from affordkb.tasks.executor import DISTURBANCES
+
+    unknown = [d for d in disturb if d not in DISTURBANCES]
+    if unknown:
+        raise ValueError(f"unknown disturbance {unknown[0]!r}; disturbances: {', '.join(DISTURBANCES)}")

@@ -1,0 +1,370 @@
+"""One trial of a suite task: build its scene, open what must be open, then for each object the goal
+moves: perceive, plan a grasp (the method's criteria), pick it, carry it to where the goal puts it.
+
+What a trial measures goes into one flat dict (a JSON line of the run): see :func:`run_trial`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from affordkb.tasks.methods import METHODS, Method
+from affordkb.tasks.runner import Trial
+
+PARAMS = json.loads((Path(__file__).with_name("params.json")).read_text())
+
+
+class WorkerContext:
+    """What a worker keeps across trials: the Prolog engine and the store (one per process)."""
+
+    def __init__(self) -> None:
+        from affordkb.kb.engine import shared_engine
+        from affordkb.kb.store import Store
+
+        self.engine = shared_engine()
+        self.store = Store(engine=self.engine)
+
+
+@dataclass
+class Placement:
+    """Where the goal puts one object: on a support or in a host's region (BDDL names resolved to sim)."""
+
+    obj: str            # sim name
+    relation: str       # "on" or "in"
+    host: str           # sim name of the support or host ("table" for a table region)
+    region: str | None  # the host's region (in) or the table region's centre (on, as xy)
+    xy: tuple[float, float] | None = None
+
+
+@dataclass
+class TrialLog:
+    """Accumulates one trial's measurements."""
+
+    picks: list[bool] = field(default_factory=list)
+    places: list[bool] = field(default_factory=list)
+    stable: list[bool] = field(default_factory=list)
+    forces: list[float] = field(default_factory=list)
+    parts: list[str | None] = field(default_factory=list)
+    part_ok: list[bool] = field(default_factory=list)
+    slip_mm: list[float] = field(default_factory=list)
+    slip_deg: list[float] = field(default_factory=list)
+    replans: int = 0
+    triggers: list[str] = field(default_factory=list)
+    reasons: list[str] = field(default_factory=list)
+    kb_seconds: float = 0.0
+    steps: int = 0
+    phase: dict[str, float] = field(default_factory=lambda: {"perceive": 0.0, "plan": 0.0, "execute": 0.0})
+
+    def fail(self, why: str) -> None:
+        self.reasons.append(why)
+
+
+def error_row(trial: Trial, e: BaseException) -> dict:
+    """The row of a trial that raised: a failure that says what broke."""
+    tb = traceback.format_exception_only(type(e), e)[-1].strip()
+    return {"task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
+            "disturb": list(trial.disturb), "success": False, "pick": False, "place": False,
+            "collision": False, "stable": False, "grip_force": None, "replans": 0, "reason": f"error: {tb}",
+            "error": tb, "seconds": 0.0}
+
+
+def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
+    """Runs one trial and returns its row (every field is a plain JSON value)."""
+    from affordkb.pipeline import Pipeline
+    from affordkb.sim import measure
+    from affordkb.tasks.goals import goal_atoms_status
+    from affordkb.tasks.scenes import layout_from_spec
+    from affordkb.tasks.suite import SUITE, load_task
+
+    t0 = time.perf_counter()
+    method = METHODS[trial.method]
+    task = SUITE[trial.task]
+    spec = load_task(trial.task)
+    ts = layout_from_spec(spec, trial.seed)
+    scene = f"run-{trial.task}-{trial.trial}"
+    pipe = Pipeline(scene, seed=trial.seed, engine=ctx.engine, store=ctx.store, layout=ts.layout, target=ts.target)
+    log = TrialLog()
+    try:
+        pipe.reset()
+        watch = measure.DisplacementMonitor(pipe.env, exclude=tuple(_moved_objects(spec, ts)))
+        _episode(pipe, spec, ts, method, trial, log)
+        status = goal_atoms_status(pipe.env, spec, ts.names)
+        displaced = watch.displaced()
+        warnings = pipe.env.warnings()
+    finally:
+        if pipe.env is not None:
+            pipe.env.close()
+        if ctx.store.has_scene(scene):
+            ctx.store.drop(scene)
+    goal_ok = all(status.values())
+    parts_ok = all(log.part_ok) if log.part_ok else True
+    success = goal_ok and parts_ok and len(log.picks) > 0 and all(log.picks)
+    reason = "ok" if success else ("; ".join(log.reasons) or
+                                   ("goal not met: " + ", ".join(k for k, v in status.items() if not v)
+                                    if not goal_ok else "grasped the wrong part"))
+    return {
+        "task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
+        "disturb": list(trial.disturb), "reasoning": task.reasoning,
+        "success": success, "pick": bool(log.picks) and all(log.picks),
+        "place": bool(log.places) and all(log.places) and goal_ok,
+        "goal": status, "collision": bool(displaced),
+        "displaced": {k: round(v, 4) for k, v in displaced.items()},
+        "stable": bool(log.stable) and all(log.stable),
+        "slip_mm": max(log.slip_mm, default=None), "slip_deg": max(log.slip_deg, default=None),
+        "grip_force": sum(log.forces) / len(log.forces) if log.forces else None,
+        "parts": log.parts, "part_ok": parts_ok,
+        "replans": log.replans, "triggers": log.triggers, "reason": reason,
+        "mujoco_warnings": {k: v for k, v in warnings.items() if v},
+        "steps": log.steps, "kb_seconds": round(log.kb_seconds, 4),
+        "phase_seconds": {k: round(v, 3) for k, v in log.phase.items()},
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
+
+
+def _episode(pipe, spec, ts, method: Method, trial: Trial, log: TrialLog) -> None:
+    """Open the fixtures the task goes into, move each goal object, then set the fixtures' goal states."""
+    placements = goal_placements(spec, ts)
+    fixtures = _fixtures_to_open(spec, ts)
+    prepare = _opener(fixtures) if fixtures else None
+    task_name = spec.task
+    for i, p in enumerate(placements):
+        disturb = make_disturbances(trial.disturb, pipe.env, p.obj, trial.seed + i)
+        if not _move(pipe, p, task_name, method, log, prepare if i == 0 else None, first=i == 0,
+                     disturbances=disturb, constraint=_part_constraint(spec, ts, p.obj)):
+            return
+    for atom in _fixture_atoms(spec):
+        _set_fixture(pipe, atom, ts, log)
+
+
+def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, prepare, first: bool,
+          disturbances, constraint: str | None) -> bool:
+    from affordkb.sim.skills import Skills
+
+    if prepare is not None:
+        # Open what the object goes into before looking, so perception and planning see the scene as it is.
+        out = prepare(Skills(pipe.env))
+        if not out.ok:
+            log.fail(f"could not open the fixture: {out.reason.value}")
+            return False
+    t = time.perf_counter()
+    pipe.perceive(target=p.obj)
+    log.phase["perceive"] += time.perf_counter() - t
+    t = time.perf_counter()
+    plan, _, _ = pipe.plan(task_name, p.obj, method.planner)
+    log.phase["plan"] += time.perf_counter() - t
+    t = time.perf_counter()
+    # Later objects must not reset the scene: what was placed before would be undone.
+    ex = pipe.execute(plan, attempts=PARAMS["attempts"] if first else 1, monitor=method.monitor, prepare=prepare,
+                      disturbances=disturbances)
+    log.phase["execute"] += time.perf_counter() - t
+    log.kb_seconds += ex.kb_seconds
+    log.steps += ex.steps
+    log.replans += ex.replans
+    log.triggers += [str(x) for x in ex.triggers]
+    log.picks.append(ex.success)
+    log.parts.append(ex.part)
+    if constraint is not None:
+        log.part_ok.append(ex.part == constraint)
+    if not ex.success:
+        log.fail(f"pick of {p.obj} failed: {ex.reason}")
+        log.stable.append(False)
+        return False
+    if ex.grip_force is not None:
+        log.forces.append(ex.grip_force)
+    t = time.perf_counter()
+    out = pipe.carry(p.obj, _placer(p), monitor=method.monitor, disturbances=disturbances,
+                     allow=(p.host,) if p.host != "table" else ())
+    log.phase["execute"] += time.perf_counter() - t
+    log.replans += out.detail.get("replans", 0)
+    log.triggers += [str(x) for x in out.detail.get("triggers", [])]
+    log.steps += out.steps
+    slip = out.detail.get("slip")
+    mm = max(ex.slip_mm or 0.0, slip.max_mm if slip else 0.0)
+    deg = max(ex.slip_deg or 0.0, slip.max_deg if slip else 0.0)
+    log.slip_mm.append(mm)
+    log.slip_deg.append(deg)
+    held_through = out.reason.value != "object slipped out of the hand"
+    log.stable.append(held_through and mm <= PARAMS["stable_slip_mm"] and deg <= PARAMS["stable_slip_deg"])
+    pipe.skills.retreat()
+    placed = _placed(pipe, p)
+    log.places.append(placed)
+    if not out.ok:
+        log.fail(f"placing {p.obj} failed: {out.reason.value}")
+        return False
+    if not placed:
+        log.fail(f"{p.obj} not {p.relation} {p.host} after release")
+    return True
+
+
+# -- disturbances ------------------------------------------------------------------------------------------------
+DISTURBANCES = {
+    "noise": "Gaussian noise on the poses the monitor perceives",
+    "push": "the target's nearest neighbour shoved toward it mid-pick",
+    "arm": "the arm's grasp pose off by a few millimetres in a random horizontal direction",
+}
+
+
+def make_disturbances(names, env, obj: str, seed: int) -> list:
+    """The disturbances a trial asked for, drawn from its seed (so every method gets the same ones)."""
+    import numpy as np
+
+    from affordkb.sim.disturb import ArmError, PoseNoise, Push
+
+    d = PARAMS["disturb"]
+    rng = np.random.default_rng(seed)
+    out = []
+    for name in names:
+        if name == "noise":
+            out.append(PoseNoise(d["noise_sigma_m"], d["noise_sigma_deg"], seed=seed))
+        elif name == "arm":
+            out.append(ArmError(d["arm_offset_m"], seed=seed))
+        elif name == "push":
+            others = [n for n, o in env.objects.items() if o.model.movable and n != obj]
+            if others:
+                here = env.object_pose(obj)[0]
+                near = min(others, key=lambda n: float(np.linalg.norm(env.object_pose(n)[0][:2] - here[:2])))
+                out.append(Push.toward(env, near, here, d["push_distance_m"], int(rng.integers(*d["push_step"]))))
+        else:
+            raise ValueError(f"unknown disturbance {name!r}; disturbances: {', '.join(DISTURBANCES)}")
+    return out
+
+
+# -- what the goal asks for ------------------------------------------------------------------------------------
+def goal_placements(spec, ts) -> list[Placement]:
+    """The On/In atoms of the goal that move an object, in obj_of_interest order (then the file's order)."""
+    atoms = [a for a in _positive_atoms(spec.goal) if a.predicate in ("on", "in") and a.args[0] in spec.objects]
+    order = {n: i for i, n in enumerate(spec.obj_of_interest)}
+    atoms.sort(key=lambda a: order.get(a.args[0], len(order)))
+    return [_placement(spec, ts, a) for a in atoms]
+
+
+def _positive_atoms(goal) -> list:
+    """Atoms the goal asks to make true: those under And only (not under Or or Not)."""
+    from affordkb.tasks.bddl import And, Atom
+
+    if isinstance(goal, Atom):
+        return [goal]
+    if isinstance(goal, And):
+        return [a for c in goal.children for a in _positive_atoms(c)]
+    return []
+
+
+def _placement(spec, ts, atom) -> Placement:
+    obj, where = atom.args
+    host, region, xy = ts.resolve(where)
+    return Placement(ts.names[obj], atom.predicate, host, region, xy)
+
+
+def _fixture_atoms(spec) -> list:
+    return [a for a in _positive_atoms(spec.goal) if a.predicate in ("open", "close")]
+
+
+def _moved_objects(spec, ts) -> list[str]:
+    """Sim names of the objects the task moves: their displacement is the task, not a collision."""
+    return [ts.names[a.args[0]] for a in _positive_atoms(spec.goal)
+            if a.predicate in ("on", "in") and a.args[0] in spec.objects]
+
+
+def _part_constraint(spec, ts, obj: str) -> str | None:
+    inverse = {v: k for k, v in ts.names.items() if isinstance(v, str)}
+    part = spec.grasp_parts.get(inverse.get(obj, obj))
+    return part.lower() if part else None
+
+
+def _fixtures_to_open(spec, ts) -> list[str]:
+    """Fixtures with a door or drawer that a goal object goes into or comes out of: opened first."""
+    hosts = []
+    for a in [*spec.init, *_positive_atoms(spec.goal)]:
+        if a.predicate != "in" or a.args[0] not in spec.objects:
+            continue
+        host = ts.resolve(a.args[1])[0]
+        if host != "table" and host not in hosts and _joint_kind(ts, host) is not None:
+            hosts.append(host)
+    return hosts
+
+
+def _joint_kind(ts, host: str) -> str | None:
+    model = ts.layout.model(host)
+    return next((b.joint.kind for b in model.bodies if b.joint is not None), None)
+
+
+def _opener(fixtures: list[str]):
+    """A prepare step that opens each fixture's door or drawer, then moves the hand clear."""
+    def prepare(skills):
+        from affordkb.sim import measure
+        from affordkb.sim.skills import Outcome, Reason
+
+        out = Outcome("prepare", Reason.OK, 0)
+        for f in fixtures:
+            if measure.is_open(skills.env, f):
+                continue  # opened before the first attempt (and the scene has not been reset since)
+            kind = next(b.joint.kind for b in skills.env.objects[f].model.bodies if b.joint is not None)
+            out = skills.open_door(f) if kind == "hinge" else skills.open_drawer(f)
+            if not out.ok:
+                return out
+            skills.retreat()
+        return out
+    return prepare
+
+
+def _set_fixture(pipe, atom, ts, log: TrialLog) -> None:
+    from affordkb.sim import measure
+    from affordkb.sim.skills import Skills
+
+    fixture = ts.names[atom.args[0]]
+    kind = _joint_kind(ts, fixture)
+    want_open = atom.predicate == "open"
+    if (measure.is_open if want_open else measure.is_closed)(pipe.env, fixture):
+        return
+    sk = Skills(pipe.env)
+    if kind == "hinge":
+        out = sk.open_door(fixture) if want_open else sk.close_door(fixture)
+    else:
+        out = sk.open_drawer(fixture) if want_open else sk.close_drawer(fixture)
+    if not out.ok:
+        log.fail(f"could not {atom.predicate} {fixture}: {out.reason.value}")
+
+
+def _placer(p: Placement):
+    """The carry action that puts the held object where the goal wants it."""
+    def action(skills):
+        env = skills.env
+        if p.host == "table":
+            return skills.place_object(p.obj, (*p.xy, _table_z(env)))
+        if p.relation == "in":
+            return skills.put_in(p.obj, p.host, p.region)
+        return skills.place_object(p.obj, _top_centre(env, p.host))
+    return action
+
+
+def _table_z(env) -> float:
+    from affordkb.sim.measure import table_geoms
+
+    gid = table_geoms(env)[0]
+    m, d = env.sim.model, env.sim.data
+    return float(d.geom_xpos[gid][2] + m.geom_size[gid][2])
+
+
+def _top_centre(env, host: str):
+    """The point on top of a support where a placed object's bottom centre goes."""
+    import numpy as np
+
+    from affordkb.sim.objects.geometry import object_facts
+
+    facts = object_facts(env.objects[host].model)
+    t = env.object_pose_matrix(host)
+    top = np.array([(facts.bbox_lo[0] + facts.bbox_hi[0]) / 2, (facts.bbox_lo[1] + facts.bbox_hi[1]) / 2,
+                    facts.bbox_hi[2]])
+    return t[:3, :3] @ top + t[:3, 3]
+
+
+def _placed(pipe, p: Placement) -> bool:
+    from affordkb.sim import measure
+
+    if p.relation == "in":
+        return measure.inside(pipe.env, p.obj, p.host, p.region)
+    return measure.on(pipe.env, p.obj, p.host)
