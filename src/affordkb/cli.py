@@ -330,6 +330,23 @@ def cmd_plan(args) -> int:
     return 0 if plan.ranked else 1
 
 
+def cmd_serve(args) -> int:
+    try:
+        import uvicorn
+
+        from affordkb.api import Limits, Settings, create_app
+    except ImportError as e:
+        raise CLIError(f"the HTTP service needs the api extra: pip install 'affordkb[api]' ({e})") from None
+    settings = Settings(store=args.store, token=args.token or os.environ.get("AFFORDKB_TOKEN"),
+                        limits=Limits.load(max_body_bytes=args.max_body))
+    where = f"on disk in {args.store}" if args.store else "in memory (gone at exit: use --store DIR to keep them)"
+    print(f"affordkb serve: http://{args.host}:{args.port}/docs ; scenes {where}; "
+          f"{'bearer token required for writes and queries' if settings.token else 'no token'}", flush=True)
+    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level,
+                workers=1)  # one process: the one Prolog engine thread serves every call
+    return 0
+
+
 # ---------------------------------------------------------------------- parser
 EPILOG = """examples:
   affordkb load examples/kitchen.ttl
@@ -416,12 +433,31 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--show", metavar="PNG", help="draw the top grasps on the object")
     sp.add_argument("--encoder", default="auto", choices=["auto", "sentence", "lexical"], help="grounding encoder")
 
+    sp = add("serve", "serve grasp plans and sandboxed knowledge queries over HTTP (OpenAPI at /docs)", cmd_serve,
+             "affordkb serve --port 8000 --store scenes.db --token s3cret\n"
+             "  curl -H 'Content-Type: text/turtle' --data-binary @examples/kitchen.ttl "
+             "'localhost:8000/scenes?id=kitchen'\n"
+             "  curl -H 'Content-Type: application/json' -d '{\"goal\": \"grasp_part(pouring, mug0, P)\"}' "
+             "localhost:8000/scenes/kitchen/query")
+    sp.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine only)")
+    sp.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    sp.add_argument("--store", metavar="DIR", help="keep scenes on disk here (Oxigraph); they survive restarts, even "
+                    "kill -9. Without it scenes live in memory")
+    sp.add_argument("--token", metavar="T", help="require `Authorization: Bearer T` for every write and query "
+                    "(default: $AFFORDKB_TOKEN, else none)")
+    sp.add_argument("--max-body", type=int, metavar="BYTES", help="largest request body (default: api/limits.json)")
+    sp.add_argument("--log-level", default="warning", choices=["critical", "error", "warning", "info", "debug"],
+                    help="uvicorn's log level (default warning)")
+
     sp = add("export", "write a scene as Turtle, N-Triples or JSON-LD", cmd_export,
              "affordkb export --format json-ld examples/kitchen.ttl")
     sp.add_argument("scenes", nargs="+", metavar="SCENE", help="a scene file, or a scene id in --store")
     sp.add_argument("--store", metavar="DIR", help="the on-disk store holding the scenes")
     sp.add_argument("--format", default="turtle", choices=["turtle", "nt", "json-ld"], help="default turtle")
     sp.add_argument("--out", metavar="FILE", help="write here instead of standard output")
+    from affordkb.tasks.command import add_parser as add_run_parser
+
+    add_run_parser(sub)
     return p
 
 

@@ -1,0 +1,58 @@
+"""The FastAPI application factory: one router per concern, the service shared through app.state."""
+
+from __future__ import annotations
+
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from affordkb import __version__
+from affordkb.api import problems
+from affordkb.api.body_limit import BodyLimit
+from affordkb.api.models import BuiltinIn, SceneGraphIn
+from affordkb.api.routers import health, plans, queries, risk, scenes
+from affordkb.api.service import Service
+from affordkb.api.settings import Settings
+from affordkb.kb.engine import PrologEngine
+
+DESCRIPTION = """Grasp plans and sandboxed knowledge queries over affordkb's scene graphs.
+
+Scenes are named graphs of RDF (the akb: vocabulary), validated on every write and mirrored into
+SWI-Prolog. Errors are `application/problem+json` naming the part of the request at fault.
+"""
+
+
+def create_app(settings: Settings | None = None, engine: PrologEngine | None = None) -> FastAPI:
+    """The service's app. The store opens here (with `settings.store`, on disk) and closes at shutdown."""
+    settings = settings or Settings()
+    service = Service(settings, engine)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        yield
+        service.close()
+
+    app = FastAPI(title="affordkb", version=__version__, description=DESCRIPTION, lifespan=lifespan)
+    app.state.service = service
+    problems.install(app)
+    for r in (health.router, scenes.router, queries.router, plans.router, risk.router):
+        app.include_router(r)
+    app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
+    app.openapi = lambda: _openapi(app)
+    return app
+
+
+def _openapi(app: FastAPI) -> dict:
+    """FastAPI's schema, plus the JSON bodies of POST /scenes (read by hand: the body's kind depends on its
+    media type, so FastAPI does not see these models)."""
+    if app.openapi_schema is None:
+        from fastapi.openapi.utils import get_openapi
+
+        schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        for model in (SceneGraphIn, BuiltinIn):
+            js = model.model_json_schema(ref_template="#/components/schemas/{model}")
+            components.update(js.pop("$defs", {}))
+            components[model.__name__] = js
+        app.openapi_schema = schema
+    return app.openapi_schema

@@ -1,0 +1,69 @@
+"""RFC 9457 problem details: every error the service returns is application/problem+json naming what was wrong."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+PROBLEM_TYPE = "https://w3id.org/affordkb/problems/"
+MEDIA_TYPE = "application/problem+json"
+
+
+class Problem(Exception):
+    """An error for the client: `kind` names the problem type, `detail` says what to change."""
+
+    def __init__(self, status: int, kind: str, title: str, detail: str, **extra: Any) -> None:
+        super().__init__(detail)
+        self.status, self.kind, self.title, self.detail, self.extra = status, kind, title, detail, extra
+
+    def body(self, instance: str = "") -> dict[str, Any]:
+        out = {"type": PROBLEM_TYPE + self.kind, "title": self.title, "status": self.status, "detail": self.detail}
+        if instance:
+            out["instance"] = instance
+        out.update(self.extra)
+        return out
+
+
+def problem_response(p: Problem, instance: str = "", headers: dict[str, str] | None = None) -> JSONResponse:
+    return JSONResponse(p.body(instance), status_code=p.status, media_type=MEDIA_TYPE, headers=headers)
+
+
+# The problem object for OpenAPI: every documented error response has this shape.
+PROBLEM_SCHEMA = {
+    "type": "object",
+    "required": ["type", "title", "status", "detail"],
+    "properties": {"type": {"type": "string"}, "title": {"type": "string"}, "status": {"type": "integer"},
+                   "detail": {"type": "string"}, "instance": {"type": "string"}},
+    "additionalProperties": True,
+}
+
+
+def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    content = {MEDIA_TYPE: {"schema": PROBLEM_SCHEMA}}
+    return {s: {"description": "problem details", "content": content} for s in statuses}
+
+
+def install(app: FastAPI) -> None:
+    """Turn our Problems, FastAPI's validation errors and Starlette's HTTP errors into problem+json."""
+
+    @app.exception_handler(Problem)
+    async def _problem(request: Request, exc: Problem):
+        headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
+        return problem_response(exc, request.url.path, headers)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request: Request, exc: RequestValidationError):
+        errors = [{"where": ".".join(str(x) for x in e.get("loc", ())), "message": e.get("msg", "")}
+                  for e in exc.errors()]
+        detail = "; ".join(f"{e['where']}: {e['message']}" for e in errors[:5]) or "invalid request"
+        return problem_response(Problem(422, "invalid-request", "Invalid request", detail, errors=errors),
+                                request.url.path)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException):
+        kind = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
+        return problem_response(Problem(exc.status_code, kind, str(exc.detail), str(exc.detail)), request.url.path)

@@ -1,0 +1,21 @@
+"""GET /health: the server answers, Prolog answers, and what it holds."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/health", summary="Liveness: the server and its Prolog engine answer")
+def health(request: Request) -> dict:
+    service = request.app.state.service
+    prolog = bool(service.engine.query("true", limit=1, time_limit=1.0))
+    try:
+        from affordkb.sim.builtin import SCENES
+
+        builtin = sorted(SCENES)
+    except ImportError:  # the sim extra is not installed: no plannable scenes
+        builtin = []
+    return {"status": "ok", "prolog": prolog, "scenes": len(service.store.scenes()),
+            "persistent": service.settings.store is not None, "builtin_scenes": builtin}

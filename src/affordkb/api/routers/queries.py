@@ -1,0 +1,41 @@
+"""POST /scenes/{id}/query: a Prolog goal from a client, run under library(sandbox) with limits."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Request
+
+from affordkb.api.answers import answers_json
+from affordkb.api.auth import require_token
+from affordkb.api.kb_problems import kb_problem
+from affordkb.api.models import QueryIn, QueryOut
+from affordkb.api.problems import Problem, problem_responses
+from affordkb.api.routers.scenes import SceneId
+from affordkb.kb.errors import QueryError
+
+router = APIRouter(prefix="/scenes", tags=["queries"])
+
+
+@router.post("/{scene}/query", summary="Prove a goal in the scene (sandboxed)",
+             description="The goal sees the scene's graph and the knowledge graphs, and may call SWI-Prolog's safe "
+                         "built-ins and affordkb's read-only entry points (grasp_part/3, forbidden_part/3, "
+                         "collision_risk/3, replan_needed/2, explain/2 ...). Files, shell, network, halt, changes "
+                         "to the database or the rules, and output are refused (403, saying why); a goal that runs "
+                         "past its time, inference or memory limit is stopped (422).",
+             responses=problem_responses(400, 401, 403, 404, 413, 422), dependencies=[Depends(require_token)])
+def query(request: Request, body: QueryIn, scene: str = SceneId) -> QueryOut:
+    s = request.app.state.service
+    lim = s.limits
+    s.require(scene)
+    if len(body.goal) > lim.max_goal_chars:
+        raise Problem(413, "goal-too-long", "Goal too long",
+                      f"goal: {len(body.goal)} characters; at most {lim.max_goal_chars}", part="goal")
+    limit = min(body.limit or lim.query_answers_default, lim.query_answers_max)
+    timeout_ms = min(body.timeout_ms or lim.query_timeout_ms_default, lim.query_timeout_ms_max)
+    goal = body.goal.strip().removesuffix(".")
+    try:
+        answers = s.engine.query(goal, scene=scene, limit=limit, time_limit=timeout_ms / 1000,
+                                 inference_limit=lim.query_inference_limit, sandboxed=True,
+                                 text_limit=lim.query_text_limit_chars, stack_limit=lim.query_stack_limit_bytes)
+    except QueryError as e:
+        raise kb_problem(e, "goal") from None
+    return QueryOut(**answers_json(answers))

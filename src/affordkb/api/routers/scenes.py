@@ -1,0 +1,202 @@
+"""Scenes: create (RDF text, a JSON scene graph, or a built-in simulated scene), read, patch, delete."""
+
+from __future__ import annotations
+
+import json
+import uuid
+
+from fastapi import APIRouter, Depends, Path, Query, Request, Response
+from pydantic import ValidationError as PydanticError
+
+from affordkb.api.auth import require_token
+from affordkb.api.kb_problems import kb_problem
+from affordkb.api.models import SCENE_ID, BuiltinIn, PatchIn, PatchOut, SceneCreated, SceneGraphIn, SceneInfo
+from affordkb.api.problems import Problem, problem_responses
+from affordkb.api.scene_input import EXPORT_MEDIA, RDF_MEDIA, media_type, scene_graph_triples
+from affordkb.api.service import Service, SimScene
+from affordkb.kb.errors import KBError
+from affordkb.kb.store import Transaction, parse_rdf
+
+router = APIRouter(prefix="/scenes", tags=["scenes"])
+SceneId = Path(pattern=SCENE_ID, description="the scene's id", examples=["kitchen"])
+NewId = Query(None, pattern=SCENE_ID, description="the id to give the scene (default: a new one)")
+
+_CREATE_BODY = {
+    "required": True,
+    "content": {
+        "text/turtle": {"schema": {"type": "string"}},
+        "application/ld+json": {"schema": {"type": "object"}},
+        "application/n-triples": {"schema": {"type": "string"}},
+        "application/json": {"schema": {"oneOf": [{"$ref": "#/components/schemas/SceneGraphIn"},
+                                                  {"$ref": "#/components/schemas/BuiltinIn"}]}},
+    },
+}
+
+
+def _service(request: Request) -> Service:
+    return request.app.state.service
+
+
+def _json_body(raw: bytes):
+    try:
+        return json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise Problem(400, "json-syntax", "JSON syntax error", f"body: {e}", part="body") from None
+
+
+def _invalid(e: PydanticError | ValueError) -> Problem:
+    if isinstance(e, PydanticError):
+        errors = [{"where": "body." + ".".join(map(str, x["loc"])), "message": x["msg"]} for x in e.errors()]
+        detail = "; ".join(f"{x['where']}: {x['message']}" for x in errors[:5])
+        return Problem(422, "invalid-request", "Invalid scene graph", detail, part="body", errors=errors)
+    return Problem(422, "invalid-request", "Invalid scene graph", f"body: {e}", part="body")
+
+
+@router.get("", summary="The scenes the server holds")
+def list_scenes(request: Request) -> list[SceneInfo]:
+    s = _service(request)
+    return [SceneInfo(id=i, triples=s.store.size(i), plannable=i in s.sims or i in s.recorded)
+            for i in s.store.scenes()]
+
+
+@router.post("", status_code=201, summary="Create a scene",
+             description="The body is Turtle (text/turtle), JSON-LD (application/ld+json), N-Triples, or JSON "
+                         "(application/json): a scene graph (SceneGraphIn) or a built-in simulated scene "
+                         '(BuiltinIn, e.g. {"builtin": "clutter", "seed": 0}), which is simulated and perceived '
+                         "and can then be planned in. Every write is validated against the shapes: nothing is "
+                         "stored if any triple is wrong.",
+             openapi_extra={"requestBody": _CREATE_BODY},
+             responses=problem_responses(400, 401, 409, 413, 415, 422), dependencies=[Depends(require_token)])
+async def create_scene(request: Request, response: Response, id: str | None = NewId) -> SceneCreated:
+    s = _service(request)
+    raw = await request.body()
+    kind = media_type(request.headers.get("content-type"))
+    scene = id or f"s{uuid.uuid4().hex[:12]}"
+    builtin: BuiltinIn | None = None
+    if kind in RDF_MEDIA:
+        try:
+            triples = parse_rdf(data=raw.decode("utf-8"), format=RDF_MEDIA[kind])
+        except UnicodeDecodeError as e:
+            raise Problem(400, "rdf-syntax", "RDF syntax error", f"body: not UTF-8 ({e})", part="body") from None
+        except KBError as e:
+            raise kb_problem(e, "body") from None
+        except Exception as e:  # noqa: BLE001 - rdflib's parsers raise many kinds on malformed input
+            raise Problem(400, "rdf-syntax", "RDF syntax error", f"body: cannot read it as {RDF_MEDIA[kind]}: {e}",
+                          part="body") from None
+    elif kind == "application/json":
+        data = _json_body(raw)
+        try:
+            if isinstance(data, dict) and "builtin" in data:
+                builtin = BuiltinIn.model_validate(data)
+                triples = []
+            else:
+                triples = scene_graph_triples(SceneGraphIn.model_validate(data))
+        except (PydanticError, ValueError) as e:
+            raise _invalid(e) from None
+    else:
+        raise Problem(415, "unsupported-media-type", "Unsupported media type",
+                      f"Content-Type {kind or '(none)'} is not one of {', '.join([*RDF_MEDIA, 'application/json'])}",
+                      part="Content-Type")
+    from starlette.concurrency import run_in_threadpool  # the store and the simulator block: not on the event loop
+
+    return await run_in_threadpool(_create, s, scene, triples, builtin, response)
+
+
+def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response: Response) -> SceneCreated:
+    with s._lock:
+        if s.store.has_scene(scene):
+            raise Problem(409, "scene-exists", "Scene exists", f"id: a scene {scene!r} exists already; PATCH or "
+                          "DELETE it", part="id", scene=scene)
+        if builtin is not None:
+            _create_sim(s, scene, builtin)
+        else:
+            try:
+                s.store.replace(scene, triples, source="body")
+            except KBError as e:
+                raise kb_problem(e, "body") from None
+    response.headers["Location"] = f"/scenes/{scene}"
+    return SceneCreated(id=scene, triples=s.store.size(scene), plannable=scene in s.sims)
+
+
+def _create_sim(s: Service, scene: str, b: BuiltinIn) -> None:
+    s.sims[scene] = build_sim(s, scene, b)
+    s.record(scene, b.builtin, b.seed)
+
+
+def build_sim(s: Service, scene: str, b: BuiltinIn) -> SimScene:
+    """Simulate and perceive a built-in scene into the scene's graph (also to rebuild one after a restart)."""
+    try:
+        from affordkb.pipeline import Pipeline
+        from affordkb.sim.builtin import SCENES, builtin_scene
+    except ImportError as e:
+        raise Problem(501, "no-simulator", "No simulator", f"builtin: this server has no simulator installed ({e}); "
+                      "install affordkb[sim,perception]", part="builtin") from None
+    if b.builtin not in SCENES:
+        raise Problem(422, "unknown-builtin", "Unknown built-in scene",
+                      f"builtin: no built-in scene {b.builtin!r}; scenes: {', '.join(SCENES)}", part="builtin")
+    layout, target = builtin_scene(b.builtin, seed=b.seed)
+    p = Pipeline(scene, seed=b.seed, engine=s.engine, store=s.store, layout=layout, target=target)
+    fresh = not s.store.has_scene(scene)
+    s.store.create(scene)
+    try:
+        p.reset()
+        p.perceive()
+    except Exception:
+        if fresh:
+            s.store.drop(scene)  # a new scene is there whole or not at all
+        raise
+    return SimScene(b.builtin, b.seed, p)
+
+
+@router.get("/{scene}", summary="A scene's triples, as Turtle, JSON-LD or N-Triples by Accept",
+            responses={200: {"content": {m: {"schema": {"type": "string"}} for m in EXPORT_MEDIA}},
+                       **problem_responses(404, 406)})
+def get_scene(request: Request, scene: str = SceneId) -> Response:
+    s = _service(request)
+    s.require(scene)
+    accept = [media_type(a) for a in request.headers.get("accept", "text/turtle").split(",")]
+    for a in accept:
+        if a in EXPORT_MEDIA or a in ("*/*", "text/*", "application/*", ""):
+            media = a if a in EXPORT_MEDIA else ("application/ld+json" if a == "application/*" else "text/turtle")
+            return Response(s.store.export(scene, EXPORT_MEDIA[media]), media_type=media)
+    raise Problem(406, "not-acceptable", "Not acceptable",
+                  f"Accept: none of {', '.join(accept)} is available; ask for {', '.join(EXPORT_MEDIA)}", part="Accept")
+
+
+@router.patch("/{scene}", summary="Add and remove triples in one validated transaction",
+              description="For example a control step's collision-risk updates: remove the old riskScore, add the "
+                          "new. Nothing changes if any triple is wrong.",
+              responses=problem_responses(400, 401, 404, 413, 422), dependencies=[Depends(require_token)])
+def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchOut:
+    s = _service(request)
+    s.require(scene)
+    tx = Transaction(scene)
+    for part, text, put in (("add", body.add, tx.add_all), ("remove", body.remove, tx.remove_all)):
+        if text.strip():
+            try:
+                put(parse_rdf(data=text, format=body.format))
+            except KBError as e:
+                raise kb_problem(e, part) from None
+            except Exception as e:  # noqa: BLE001 - rdflib's parsers raise many kinds on malformed input
+                raise Problem(400, "rdf-syntax", "RDF syntax error", f"{part}: cannot read it as {body.format}: {e}",
+                              part=part) from None
+    try:
+        report = s.store.commit(tx, source="PATCH body")
+    except KBError as e:
+        raise kb_problem(e, "add") from None
+    return PatchOut(id=scene, added=report.added, removed=report.removed, triples=report.size)
+
+
+@router.delete("/{scene}", status_code=204, summary="Delete a scene",
+               responses=problem_responses(401, 404), dependencies=[Depends(require_token)])
+def delete_scene(request: Request, scene: str = SceneId) -> Response:
+    s = _service(request)
+    with s._lock:
+        s.require(scene)
+        s.store.drop(scene)
+        sim = s.sims.pop(scene, None)
+        s.record(scene, None)
+    close = getattr(sim.pipeline.env, "close", None) if sim is not None else None
+    if close is not None:
+        close()
+    return Response(status_code=204)

@@ -1,0 +1,46 @@
+"""The service's settings: limits from limits.json (data, not literals in code), and where it serves."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+LIMITS_FILE = Path(__file__).with_name("limits.json")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What one request may ask for; see limits.json for the values in force."""
+
+    max_body_bytes: int
+    max_goal_chars: int
+    query_timeout_ms_default: int
+    query_timeout_ms_max: int
+    query_answers_default: int
+    query_answers_max: int
+    query_inference_limit: int
+    query_text_limit_chars: int
+    query_stack_limit_bytes: int
+    plan_top: int
+
+    @classmethod
+    def load(cls, path: Path = LIMITS_FILE, **overrides: int) -> Limits:
+        data = {k: v for k, v in json.loads(path.read_text()).items() if not k.startswith("_")}
+        data.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything create_app() needs.
+
+    Attributes:
+        store: keep scenes on disk in this folder (Oxigraph); None keeps them in memory.
+        token: when set, every write and query needs `Authorization: Bearer <token>`.
+    """
+
+    store: str | None = None
+    token: str | None = None
+    limits: Limits = dataclasses.field(default_factory=Limits.load)

@@ -1,0 +1,46 @@
+"""Plans over HTTP, in a scene made from a built-in simulated scene (perception wrote its graph)."""
+
+import pytest
+from test_scenes import assert_problem
+
+pytest.importorskip("robosuite")
+pytest.importorskip("fcl")
+
+
+@pytest.fixture(scope="module")
+def mug_scene(server):
+    with server.client(timeout=300) as c:
+        r = c.post("/scenes", params={"id": "simmug"}, json={"builtin": "mug", "seed": 0})
+        assert r.status_code == 201, r.text
+        assert r.json()["plannable"] is True and r.json()["triples"] > 0
+    return "simmug"
+
+
+@pytest.mark.slow
+def test_plan_for_pouring_takes_the_handle(client, mug_scene):
+    r = client.post(f"/scenes/{mug_scene}/plan", json={"task": "pouring", "object": "mug0", "method": "full"})
+    assert r.status_code == 200, r.text
+    plan = r.json()
+    assert plan["ranked"] and all(c["part"] == "handle" for c in plan["ranked"])
+    assert plan["grasp_parts"] == ["akb:mug0_handle"] and plan["explanation"]
+    assert len(plan["ranked"][0]["pose"]) == 4
+
+
+@pytest.mark.slow
+def test_plan_from_an_instruction(client, mug_scene):
+    r = client.post(f"/scenes/{mug_scene}/plan", json={"instruction": "pour with the mug"})
+    assert r.status_code == 200, r.text
+    assert r.json()["object"] == "mug0" and r.json()["task"].endswith("PouringTask")
+
+
+@pytest.mark.slow
+def test_plan_errors_name_the_field(client, mug_scene):
+    body = assert_problem(client.post(f"/scenes/{mug_scene}/plan", json={"task": "juggling", "object": "mug0"}),
+                          422, "unknown-task")
+    assert body["part"] == "task" and "PouringTask" in body["detail"]
+    body = assert_problem(client.post(f"/scenes/{mug_scene}/plan", json={"task": "pouring", "object": "cup9"}),
+                          422, "object-not-found")
+    assert "mug0" in body["detail"]
+    assert_problem(client.post(f"/scenes/{mug_scene}/plan", json={"object": "mug0"}), 422, "invalid-request")
+    assert_problem(client.post(f"/scenes/{mug_scene}/plan", json={"task": "pouring", "method": "magic"}),
+                   422, "invalid-request")
