@@ -6,6 +6,7 @@ after any of them (plan without executing, perceive without planning).
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -21,6 +22,7 @@ from affordkb.kb.store import Store, knowledge_graph
 from affordkb.perception.scene_graph import SceneGraph, SceneGraphBuilder, SceneWriter
 from affordkb.perception.sources import frame_from_sim
 
+logger = logging.getLogger(__name__)
 ROBOT_BASE = np.array([-0.56, 0.0, 0.912])  # robosuite's Panda base in the table arena
 
 
@@ -238,14 +240,17 @@ class Pipeline:
 
     def _replan(self, plan: GraspPlan, skills, mon, held: bool) -> GraspPlan | None:
         """After a trigger: rise to the safe height (unmonitored), perceive again, plan again if not held."""
+        from affordkb.perception.frame import FrameError
+
         self.retreat(skills, mon, held)
         t = float(self.env.sim.data.time)
-        if held:
-            self.perceive(held=plan.object, time_s=t)
-            mon.resync()
-            return None
-        self.perceive(target=plan.object, time_s=t)
+        try:
+            self.perceive(target=None if held else plan.object, held=plan.object if held else None, time_s=t)
+        except FrameError as e:  # the hand hides the object from the camera: plan on the graph there is
+            logger.info("re-perception at t=%.2f s failed (%s); replanning on the last scene graph", t, e)
         mon.resync()
+        if held:
+            return None
         new, _target, _checker = self.plan(plan.task, plan.object, plan.method)
         return new
 

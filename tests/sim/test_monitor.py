@@ -44,7 +44,7 @@ def hand_at_close(p, record: dict):
     return cb
 
 
-def test_no_trigger_without_a_push(scene):
+def test_no_trigger_without_a_push_and_few_writes(scene):
     p, plan = fresh(scene)
     seen: dict = {}
     r = p.execute(plan, callback=hand_at_close(p, seen))
@@ -57,6 +57,12 @@ def test_no_trigger_without_a_push(scene):
     assert p.engine.query(f"gripped({OBJ})", scene=p.scene)
     assert r.part == "body" == r.planned_part
     assert np.linalg.norm(seen["close"] - plan.best.pose[:3, 3]) < 0.006
+    # The KB heard of the steps where an edge moved, not of every step; each write is a handful of triples
+    # (an edge's score and time, a new or dropped edge, the grip), never the scene again.
+    assert 0 < len(m.writes) < m.checked / 2
+    assert max(w.added + w.removed for w in m.writes) <= 5 * len(m.neighbours) + 2
+    assert p.store.triples(p.scene) == p.writer.current
+    assert (AKB.gripper0, AKB.holds, AKB[OBJ]) in p.writer.current
 
 
 def test_push_into_the_path_triggers_a_replan_that_picks(scene):
@@ -107,17 +113,6 @@ def test_kb_gets_only_changed_risk_edges(scene):
     assert p.store.triples(p.scene) == p.writer.current
 
 
-def test_a_monitored_run_writes_far_less_than_every_step(scene):
-    p, plan = fresh(scene)
-    r = p.execute(plan)
-    m = p.monitors[0]
-    assert r.success and 0 < len(m.writes) < m.checked / 2
-    # Each write is a handful of triples (an edge's score and time, or the grip), never the scene.
-    assert max(w.added + w.removed for w in m.writes) <= 5 * len(m.neighbours) + 2
-    assert p.store.triples(p.scene) == p.writer.current
-    assert (AKB.gripper0, AKB.holds, AKB[OBJ]) in p.writer.current
-
-
 def test_pose_noise_moves_the_perceived_risk(scene):
     from affordkb.sim.disturb import PoseNoise
     from affordkb.sim.monitor import ExecutionMonitor
@@ -159,3 +154,38 @@ def test_carry_places_the_held_mug(scene):
     assert out.detail["replans"] == 0 and out.detail["triggers"] == []
     assert np.linalg.norm(p.env.object_pose(OBJ)[0][:2] - goal[:2]) < 0.03
     assert not p.engine.query(f"gripped({OBJ})", scene=p.scene)  # let go: the KB no longer says held
+
+
+def test_a_neighbour_pushed_onto_the_drop_spot_stops_the_carry(scene):
+    from affordkb.sim.disturb import Push
+
+    p, plan = fresh(scene)
+    assert p.execute(plan).success
+    goal = np.array([-0.12, -0.04, p.layout.table_top])
+    box = p.env.object_pose("box0")[0]
+    push = Push("box0", at_step=p.skills.steps + 5, offset=(goal[0] + 0.025 - box[0], goal[1] - 0.015 - box[1], 0.0))
+    out = p.carry(OBJ, lambda sk: sk.place_object(OBJ, goal), max_replans=1, disturbances=[push])
+    trig = out.detail["triggers"]
+    assert out.reason.name == "ABORTED" and out.detail["replans"] == 1 and len(trig) == 2, out
+    assert all(t.held and t.neighbour == "box0" and t.risk > t.threshold for t in trig)
+    # The replan rose to the safe height before trying again; the mug is still held, above the box.
+    assert p.engine.query(f"gripped({OBJ})", scene=p.scene)
+    assert p.env.object_pose(OBJ)[0][2] > p.env.object_pose("box0")[0][2] + 0.05
+
+
+def test_push_moves_the_neighbour_once_and_every_thins_the_checks(scene):
+    from affordkb.sim.disturb import Push
+    from affordkb.sim.monitor import ExecutionMonitor
+    from affordkb.sim.skills import Skills
+
+    p, _plan = fresh(scene)
+    before = p.env.object_pose(NEIGHBOUR)[0]
+    push = Push(NEIGHBOUR, at_step=0, offset=PUSH)
+    sk = Skills(p.env)
+    push(sk, "pregrasp")
+    push(sk, "pregrasp")
+    assert np.allclose(p.env.object_pose(NEIGHBOUR)[0] - before, PUSH, atol=1e-6)
+    m = ExecutionMonitor(p, OBJ, every=3)
+    for _ in range(9):
+        m(sk, "pregrasp")
+    assert (m.steps, m.checked) == (9, 3)

@@ -33,7 +33,7 @@ from affordkb.grasp.geometry import ObjectGeometry
 from affordkb.grasp.gripper import PandaHand
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
-from affordkb.perception.risk import Body, RiskEdge, body, risk_edges
+from affordkb.perception.risk import Body, RiskEdge, body, convex, risk_edges
 from affordkb.sim import measure
 from affordkb.sim.params import PARAMS_FILE
 
@@ -84,6 +84,12 @@ class _Tracked:
     pose0: np.ndarray
     joints: tuple[float, ...]
     vertices: list[np.ndarray] = field(default_factory=list)  # the pieces' vertices at pose0
+
+    def __post_init__(self) -> None:
+        # pose0 is rigid: its inverse is its transpose's, computed once (np.linalg.inv per step costs).
+        r, t = self.pose0[:3, :3], self.pose0[:3, 3]
+        self.inv0 = np.eye(4)
+        self.inv0[:3, :3], self.inv0[:3, 3] = r.T, -r.T @ t
 
 
 def compose(*callbacks: Callable | None) -> Callable:
@@ -138,7 +144,7 @@ class ExecutionMonitor:
         self.last_edges: list[RiskEdge] = []
         self._phase = 0
         self._prev_hand: np.ndarray | None = None
-        self._segments: dict[tuple[int, int], list[np.ndarray]] = {}
+        self._segments: dict[tuple[int, int], tuple[list[np.ndarray], list]] = {}
         self._closed: float | None = None
         graph = pipeline.graph
         perceived = {o.name for o in graph.objects} if graph is not None else set(self.env.objects)
@@ -252,7 +258,7 @@ class ExecutionMonitor:
             true = self.env.object_pose_matrix(name)
             tr = _Tracked(body(name, [m.vertices for _p, m in geom.all_pieces]), true, joints)
             self._tracked[name] = tr
-        tr.body.move(pose @ np.linalg.inv(tr.pose0))
+        tr.body.move(pose @ tr.inv0)
         return tr.body
 
     def _hand_pieces(self, pose: np.ndarray, gap: float) -> list[np.ndarray]:
@@ -274,7 +280,7 @@ class ExecutionMonitor:
             verts = [np.asarray(m.vertices) for _p, m in geom.all_pieces]
             self._obj_body = _Tracked(body(self.obj, verts), self.env.object_pose_matrix(self.obj), (), verts)
         tr = self._obj_body
-        tr.body.move(self._perceived(self.obj) @ np.linalg.inv(tr.pose0))
+        tr.body.move(self._perceived(self.obj) @ tr.inv0)
         return tr.body
 
     def _object_vertices(self) -> list[np.ndarray]:
@@ -283,7 +289,7 @@ class ExecutionMonitor:
         if tr is None:
             self._track_object()
             tr = self._obj_body
-        delta = self.env.object_pose_matrix(self.obj) @ np.linalg.inv(tr.pose0)
+        delta = self.env.object_pose_matrix(self.obj) @ tr.inv0
         return [v @ delta[:3, :3].T + delta[:3, 3] for v in tr.vertices]
 
     def _path(self, hand: np.ndarray, skill: str) -> list[np.ndarray]:
@@ -305,15 +311,16 @@ class ExecutionMonitor:
 
     def _sweep(self, path: list[np.ndarray], closed_from: int, held: bool) -> Body | None:
         """The hand swept along the path, open, and closed from segment `closed_from` on (the lift); a held
-        object is swept with it (translated with the hand)."""
-        pieces = []
+        object is swept with it (translated with the hand). One convex hull per piece and segment."""
+        verts: list[np.ndarray] = []
         if held and len(path) > 1:
             now = self._object_vertices()
             for a, b in zip(path, path[1:]):
                 move = b[:3, 3] - path[0][:3, 3]
                 if np.linalg.norm(b[:3, 3] - a[:3, 3]) >= self.p["still_m"]:
                     start = a[:3, 3] - path[0][:3, 3]
-                    pieces += [np.vstack([v + start, v + move]) for v in now]
+                    verts += [np.vstack([v + start, v + move]) for v in now]
+        hulls = [convex(v) for v in verts]
         for i, (a, b) in enumerate(zip(path, path[1:])):
             gap = self.hand.usable_opening if i < closed_from or self._closed is None else self._closed
             if np.linalg.norm(a[:3, 3] - b[:3, 3]) < self.p["still_m"]:
@@ -321,13 +328,18 @@ class ExecutionMonitor:
             key = (i, len(path))
             # Segments between planned waypoints do not change; only the first (from the hand) does.
             if i > 0 and key in self._segments:
-                pieces += self._segments[key]
-                continue
-            seg = [np.vstack([ca, cb]) for ca, cb in zip(self._hand_pieces(a, gap), self._hand_pieces(b, gap))]
-            if i > 0:
-                self._segments[key] = seg
-            pieces += seg
-        return body("gripper_path", pieces) if pieces else None
+                seg_v, seg_h = self._segments[key]
+            else:
+                seg_v = [np.vstack([ca, cb]) for ca, cb in zip(self._hand_pieces(a, gap), self._hand_pieces(b, gap))]
+                seg_h = [convex(v) for v in seg_v]
+                if i > 0:
+                    self._segments[key] = (seg_v, seg_h)
+            verts += seg_v
+            hulls += seg_h
+        if not verts:
+            return None
+        allv = np.vstack(verts)
+        return Body("gripper_path", hulls, allv.min(axis=0), allv.max(axis=0))
 
     def _score(self, hand: np.ndarray, held: bool, skill: str) -> list[RiskEdge]:
         bodies = [self._monitored()] + [self._track(n) for n in self.neighbours]
