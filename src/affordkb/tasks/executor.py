@@ -36,8 +36,17 @@ class Placement:
     obj: str            # sim name
     relation: str       # "on" or "in"
     host: str           # sim name of the support or host ("table" for a table region)
-    region: str | None  # the host's region (in) or the table region's centre (on, as xy)
-    xy: tuple[float, float] | None = None
+    region: str | None  # the host's region, if the atom names one
+    xy: tuple[float, float] | None  # a table region's centre
+    atom: object        # the goal atom (tasks.bddl.Atom)
+    spec: object
+    names: dict
+
+    def holds(self, env) -> bool:
+        """The goal atom holds now (LIBERO's definition, tasks.goals)."""
+        from affordkb.tasks.goals import atom_holds
+
+        return atom_holds(env, self.spec, self.atom, self.names)
 
 
 @dataclass
@@ -55,12 +64,14 @@ class TrialLog:
     replans: int = 0
     triggers: list[str] = field(default_factory=list)
     reasons: list[str] = field(default_factory=list)
+    lines: list[str] = field(default_factory=list)  # what happened, in order: for a user reading one trial
     kb_seconds: float = 0.0
     steps: int = 0
     phase: dict[str, float] = field(default_factory=lambda: {"perceive": 0.0, "plan": 0.0, "execute": 0.0})
 
     def fail(self, why: str) -> None:
         self.reasons.append(why)
+        self.lines.append(why)
 
 
 def error_row(trial: Trial, e: BaseException) -> dict:
@@ -117,7 +128,7 @@ def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
         "slip_mm": max(log.slip_mm, default=None), "slip_deg": max(log.slip_deg, default=None),
         "grip_force": sum(log.forces) / len(log.forces) if log.forces else None,
         "parts": log.parts, "part_ok": parts_ok,
-        "replans": log.replans, "triggers": log.triggers, "reason": reason,
+        "replans": log.replans, "triggers": log.triggers, "reason": reason, "log": log.lines,
         "mujoco_warnings": {k: v for k, v in warnings.items() if v},
         "steps": log.steps, "kb_seconds": round(log.kb_seconds, 4),
         "phase_seconds": {k: round(v, 3) for k, v in log.phase.items()},
@@ -142,6 +153,9 @@ def _episode(pipe, spec, ts, method: Method, trial: Trial, log: TrialLog) -> Non
 
 def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, prepare, first: bool,
           disturbances, constraint: str | None) -> bool:
+    """Perceive, plan, pick and carry one object to its goal place; False when the trial cannot go on."""
+    from affordkb.kb.params import param
+    from affordkb.sim.gripper import force_limited_grip
     from affordkb.sim.skills import Skills
 
     if prepare is not None:
@@ -151,34 +165,23 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
             log.fail(f"could not open the fixture: {out.reason.value}")
             return False
     t = time.perf_counter()
-    pipe.perceive(target=p.obj)
+    _perceive(pipe, p.obj, log)
     log.phase["perceive"] += time.perf_counter() - t
     t = time.perf_counter()
     plan, _, _ = pipe.plan(task_name, p.obj, method.planner)
     log.phase["plan"] += time.perf_counter() - t
-    t = time.perf_counter()
-    # Later objects must not reset the scene: what was placed before would be undone.
-    ex = pipe.execute(plan, attempts=PARAMS["attempts"] if first else 1, monitor=method.monitor, prepare=prepare,
-                      disturbances=disturbances)
-    log.phase["execute"] += time.perf_counter() - t
-    log.kb_seconds += ex.kb_seconds
-    log.steps += ex.steps
-    log.replans += ex.replans
-    log.triggers += [str(x) for x in ex.triggers]
-    log.picks.append(ex.success)
-    log.parts.append(ex.part)
-    if constraint is not None:
-        log.part_ok.append(ex.part == constraint)
-    if not ex.success:
-        log.fail(f"pick of {p.obj} failed: {ex.reason}")
-        log.stable.append(False)
-        return False
-    if ex.grip_force is not None:
-        log.forces.append(ex.grip_force)
-    t = time.perf_counter()
-    out = pipe.carry(p.obj, _placer(p), monitor=method.monitor, disturbances=disturbances,
-                     allow=(p.host,) if p.host != "table" else ())
-    log.phase["execute"] += time.perf_counter() - t
+    log.lines.append(f"{p.obj}: {method.planner} plan for {task_name}: {len(plan.ranked)} acceptable grasps"
+                     + (f", best on the {plan.ranked[0].part}" if plan.ranked else ""))
+    # One force-limited grip from the close to the release: the position servo squeezes a thin wall or
+    # handle far less than a body, and switching servos while holding lets the object slip.
+    with force_limited_grip(pipe.env, param("grip_force")):
+        ex = _pick(pipe, p, plan, method, log, first, prepare, disturbances, constraint)
+        if ex is None:
+            return False
+        t = time.perf_counter()
+        out = pipe.carry(p.obj, _placer(p), monitor=method.monitor, disturbances=disturbances,
+                         allow=(p.host,) if p.host != "table" else ())
+        log.phase["execute"] += time.perf_counter() - t
     log.replans += out.detail.get("replans", 0)
     log.triggers += [str(x) for x in out.detail.get("triggers", [])]
     log.steps += out.steps
@@ -190,14 +193,56 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     held_through = out.reason.value != "object slipped out of the hand"
     log.stable.append(held_through and mm <= PARAMS["stable_slip_mm"] and deg <= PARAMS["stable_slip_deg"])
     pipe.skills.retreat()
-    placed = _placed(pipe, p)
+    placed = p.holds(pipe.env)
     log.places.append(placed)
     if not out.ok:
         log.fail(f"placing {p.obj} failed: {out.reason.value}")
         return False
     if not placed:
-        log.fail(f"{p.obj} not {p.relation} {p.host} after release")
+        log.fail(f"{p.obj}: {p.atom} does not hold after release")
     return True
+
+
+def _pick(pipe, p: Placement, plan, method: Method, log: TrialLog, first: bool, prepare, disturbances,
+          constraint: str | None):
+    """The monitored pick; the Execution when the object is held, else None (the failure logged)."""
+    t = time.perf_counter()
+    # Later objects must not reset the scene: what was placed before would be undone.
+    ex = pipe.execute(plan, attempts=PARAMS["attempts"] if first else 1, monitor=method.monitor, prepare=prepare,
+                      disturbances=disturbances)
+    log.phase["execute"] += time.perf_counter() - t
+    log.kb_seconds += ex.kb_seconds
+    log.steps += ex.steps
+    log.replans += ex.replans
+    log.lines += [f"{p.obj}: {line}" for line in ex.log]
+    log.triggers += [str(x) for x in ex.triggers]
+    log.picks.append(ex.success)
+    log.parts.append(ex.part)
+    if constraint is not None:
+        log.part_ok.append(ex.part == constraint)
+    if not ex.success:
+        log.fail(f"pick of {p.obj} failed: {ex.reason}")
+        log.stable.append(False)
+        return None
+    if ex.grip_force is not None:
+        log.forces.append(ex.grip_force)
+    return ex
+
+
+def _perceive(pipe, obj: str, log: TrialLog) -> None:
+    """Perceive from the first camera (params.json "cameras") that sees the object: one in a drawer or
+    behind a door is hidden from the front."""
+    from affordkb.perception.frame import FrameError
+
+    for i, cam in enumerate(PARAMS["cameras"]):
+        pipe.camera = cam
+        try:
+            pipe.perceive(target=obj)
+            return
+        except FrameError as e:
+            if "not among the perceived objects" not in str(e) or i == len(PARAMS["cameras"]) - 1:
+                raise
+            log.lines.append(f"{obj}: not seen from {cam}, looking from {PARAMS['cameras'][i + 1]}")
 
 
 # -- disturbances ------------------------------------------------------------------------------------------------
@@ -256,7 +301,7 @@ def _positive_atoms(goal) -> list:
 def _placement(spec, ts, atom) -> Placement:
     obj, where = atom.args
     host, region, xy = ts.resolve(where)
-    return Placement(ts.names[obj], atom.predicate, host, region, xy)
+    return Placement(ts.names[obj], atom.predicate, host, region, xy, atom, spec, ts.names)
 
 
 def _fixture_atoms(spec) -> list:
@@ -360,11 +405,3 @@ def _top_centre(env, host: str):
     top = np.array([(facts.bbox_lo[0] + facts.bbox_hi[0]) / 2, (facts.bbox_lo[1] + facts.bbox_hi[1]) / 2,
                     facts.bbox_hi[2]])
     return t[:3, :3] @ top + t[:3, 3]
-
-
-def _placed(pipe, p: Placement) -> bool:
-    from affordkb.sim import measure
-
-    if p.relation == "in":
-        return measure.inside(pipe.env, p.obj, p.host, p.region)
-    return measure.on(pipe.env, p.obj, p.host)
