@@ -135,8 +135,9 @@ class Pipeline:
                 (at most `max_replans` times per attempt; one more trigger fails the attempt).
             prepare: `prepare(skills) -> Outcome`, run before each attempt's pick (after the reset, for
                 attempts after the first), e.g. opening a door; a failed prepare fails the attempt.
-            disturbances: sim.disturb objects: step callbacks (Push), PoseNoise (on the monitor's poses),
-                ArmError (on the commanded grasp).
+            disturbances: sim.disturb objects: step callbacks (Push, re-armed at each attempt; its step
+                counts from the attempt's start), PoseNoise (on the monitor's poses), ArmError (on the
+                commanded grasp).
 
         After a successful execute the object is held and lifted and `self.skills` is the live Skills.
         """
@@ -153,8 +154,8 @@ class Pipeline:
         for i, c in enumerate(plan.ranked[:attempts], 1):
             if i > 1:
                 self.reset()
-                for d in steps_cb:
-                    getattr(d, "rearm", lambda: None)()
+            for d in steps_cb:  # a push belongs to the attempt: each attempt (and each execute) sees it
+                getattr(d, "rearm", lambda: None)()
             mon = ExecutionMonitor(self, plan.object, noise=noise) if monitor else None
             if mon is not None:
                 self.monitors.append(mon)
@@ -296,6 +297,8 @@ class Pipeline:
         if skills is None:
             raise RuntimeError("carry needs a held object: call execute first")
         steps_cb, noise, _arm = split(disturbances)
+        for d in steps_cb:
+            getattr(d, "rearm", lambda: None)()
         mon = ExecutionMonitor(self, obj, noise=noise, allow=allow) if monitor else None
         if mon is not None:
             mon.set_free()

@@ -29,6 +29,7 @@ from functools import lru_cache
 import numpy as np
 from rdflib import RDF, Literal
 
+from affordkb.grasp.collision import sweep
 from affordkb.grasp.geometry import ObjectGeometry
 from affordkb.grasp.gripper import PandaHand
 from affordkb.kb.namespace import AKB
@@ -90,6 +91,12 @@ class _Tracked:
         r, t = self.pose0[:3, :3], self.pose0[:3, 3]
         self.inv0 = np.eye(4)
         self.inv0[:3, :3], self.inv0[:3, 3] = r.T, -r.T @ t
+
+
+def part_hulls(geom: ObjectGeometry) -> list[np.ndarray]:
+    """One convex piece per part (its pieces' vertices together), as perception scores eq. 2: a handle's
+    hull, not its twenty segments, keeps the distance calls per neighbour to a few."""
+    return [np.vstack([m.vertices for m in ms]) for ms in geom.pieces.values()]
 
 
 def compose(*callbacks: Callable | None) -> Callable:
@@ -256,7 +263,7 @@ class ExecutionMonitor:
         if tr is None or tr.joints != joints:
             geom = ObjectGeometry.from_sim(self.env, name)
             true = self.env.object_pose_matrix(name)
-            tr = _Tracked(body(name, [m.vertices for _p, m in geom.all_pieces]), true, joints)
+            tr = _Tracked(body(name, part_hulls(geom)), true, joints)
             self._tracked[name] = tr
         tr.body.move(pose @ tr.inv0)
         return tr.body
@@ -277,7 +284,7 @@ class ExecutionMonitor:
     def _track_object(self) -> Body:
         if self._obj_body is None:
             geom = ObjectGeometry.from_sim(self.env, self.obj)
-            verts = [np.asarray(m.vertices) for _p, m in geom.all_pieces]
+            verts = part_hulls(geom)
             self._obj_body = _Tracked(body(self.obj, verts), self.env.object_pose_matrix(self.obj), (), verts)
         tr = self._obj_body
         tr.body.move(self._perceived(self.obj) @ tr.inv0)
@@ -331,7 +338,7 @@ class ExecutionMonitor:
                 seg_v, seg_h = self._segments[key]
             else:
                 seg_v = [np.vstack([ca, cb]) for ca, cb in zip(self._hand_pieces(a, gap), self._hand_pieces(b, gap))]
-                seg_h = [convex(v) for v in seg_v]
+                seg_h = [self._swept(v) for v in seg_v]
                 if i > 0:
                     self._segments[key] = (seg_v, seg_h)
             verts += seg_v
@@ -340,6 +347,15 @@ class ExecutionMonitor:
             return None
         allv = np.vstack(verts)
         return Body("gripper_path", hulls, allv.min(axis=0), allv.max(axis=0))
+
+    def _swept(self, corners: np.ndarray):
+        """A box's corners at both ends of a segment -> its swept volume: exact and without a hull when the
+        box only translates (the approach, the lift), else the hull of both boxes."""
+        a, b = corners[:8], corners[8:]
+        off = b - a
+        if np.abs(off - off.mean(axis=0)).max() <= self.p["sweep_tolerance_m"]:
+            return sweep(a, off.mean(axis=0))
+        return convex(corners)
 
     def _score(self, hand: np.ndarray, held: bool, skill: str) -> list[RiskEdge]:
         bodies = [self._monitored()] + [self._track(n) for n in self.neighbours]
