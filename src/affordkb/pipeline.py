@@ -218,7 +218,8 @@ class Pipeline:
                 held = measure.grasp_held(self.env, plan.object)
                 new = self._replan(plan, skills, mon, held)
                 if held:  # the grasp is made: only the lift is left, and replanning the grasp would undo it
-                    out = skills.lift(plan.object, max(0.0, z0 + skills.p.lift_height - skills.current_pose().pos[2]))
+                    top = float(c.pose[2, 3]) + skills.p.lift_height
+                    out = skills.lift(plan.object, max(0.0, top - float(skills.current_pose().pos[2])))
                     break
                 if not new.ranked:
                     log.append(f"attempt {attempt}: replan {replans} found no acceptable grasp")
@@ -256,7 +257,8 @@ class Pipeline:
         return new
 
     def retreat(self, skills, mon=None, held: bool = False):
-        """Straight up until the grip site is `safe_height` above the table (the monitor paused)."""
+        """Straight up until the grip site is `safe_height` above the table (the monitor paused); from a side
+        approach, back along the approach first."""
         from affordkb.sim.monitor import monitor_params
 
         mp = monitor_params()
@@ -265,6 +267,10 @@ class Pipeline:
         if mon is not None:
             mon.enabled = False
         try:
+            if not held and skills._cmd.approach[2] > -mp["vertical_approach"]:
+                # A side approach: back out along it first, so that rising does not drag the open hand
+                # along the object's side.
+                skills.retreat(skills.p.pregrasp_standoff)
             target = skills._cmd.shifted((0.0, 0.0, z - float(skills._cmd.pos[2])))
             if held:
                 return skills._carry(target, mon.obj if mon is not None else None, "retreat", speed=mp["retreat_speed"])

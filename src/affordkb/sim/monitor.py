@@ -128,6 +128,10 @@ class ExecutionMonitor:
         geometry_seconds: Time spent placing bodies and scoring eq. 2 (FCL).
         writes: One :class:`Write` per store transaction.
         enabled: False makes the callback a no-op (it still counts steps).
+
+    Before the grasp it needs the planned pick (:meth:`set_pick`, as Pipeline.execute does): without a
+    planned path it asks the rules only while the object is held, and looks ahead along the hand's
+    measured motion (:meth:`set_free`, as Pipeline.carry does).
     """
 
     def __init__(self, pipeline, obj: str, *, noise=None, every: int = 1, allow: Iterable[str] = ()) -> None:
@@ -172,7 +176,9 @@ class ExecutionMonitor:
 
     def resync(self) -> None:
         """Take the KB's current risk edges and grip from the scene writer (after a perception write)."""
-        cur = self.pipeline.writer.current
+        # From the store, not the scene writer: an earlier monitor (the pick's, before the carry's) wrote too.
+        p = self.pipeline
+        cur = p.store.triples(p.scene) if p.store.has_scene(p.scene) else set()
         self._edge_triples: dict[str, set] = {}
         src = AKB[self.obj]
         nodes = {s for s, p, o in cur if p == AKB.source and o == src}
@@ -228,7 +234,8 @@ class ExecutionMonitor:
         if reason is None:
             return False
         target, risk, threshold = reason
-        text = (f"max risk {risk:.2f} on {self.obj} towards {target} exceeds tau_coll {threshold:.2f} "
+        which = "tau_coll" if threshold == param("tau_coll") else "its akb:collisionThreshold"
+        text = (f"max risk {risk:.2f} on {self.obj} towards {target} exceeds {which} {threshold:.2f} "
                 f"({'held' if held else 'hand approaching'}, {skill}, step {skills.steps})")
         self.triggers.append(Trigger(skills.steps, skill, self.obj, target, risk, threshold, text, held))
         self.triggered = True
