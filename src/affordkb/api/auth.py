@@ -10,10 +10,15 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from affordkb.api.problems import Problem
 
+# async: a sync dependency would cost every request a hop through the thread pool.
+
 _bearer = HTTPBearer(auto_error=False, description="needed when the server runs with --token")
 
 
-def require_token(request: Request, cred: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]) -> None:
+Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
+
+
+async def require_token(request: Request, cred: Credentials) -> None:
     token = request.app.state.service.settings.token
     if token is None:
         return

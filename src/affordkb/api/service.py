@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,12 +21,26 @@ SIMS_FILE = "affordkb-sim-scenes.json"
 
 @dataclass
 class SimScene:
-    """A scene made from a built-in simulated scene: the pipeline holds its geometry (for plans)."""
+    """A scene made from a built-in simulated scene: the pipeline holds its geometry (for plans).
+
+    Its simulator and offscreen renderer live on one thread of their own: an EGL context is current on the
+    thread that made it, and the web server's worker threads change from request to request.
+    """
 
     builtin: str
     seed: int
-    pipeline: Any  # affordkb.pipeline.Pipeline (imported lazily: the sim extra is optional)
-    lock: threading.Lock = field(default_factory=threading.Lock)  # one simulator, one caller at a time
+    thread: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(1, thread_name_prefix="sim"))
+    pipeline: Any = None  # affordkb.pipeline.Pipeline (imported lazily: the sim extra is optional)
+
+    def run(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """fn(*args) on the scene's thread, one call at a time; its exception is raised here."""
+        return self.thread.submit(fn, *args).result()
+
+    def close(self) -> None:
+        close = getattr(self.pipeline.env, "close", None) if self.pipeline is not None else None
+        if close is not None:
+            self.run(close)
+        self.thread.shutdown(wait=False)
 
 
 class Service:
@@ -36,6 +52,9 @@ class Service:
         self.engine = engine or shared_engine()
         self.store = Store(directory=settings.store, engine=self.engine)
         self.sims: dict[str, SimScene] = {}
+        # The scene ids, kept here as well: this service is the store's only writer, and the check for a scene
+        # must not wait for the store's lock on the event loop while a large write commits.
+        self.ids: set[str] = set(self.store.scenes())
         self._lock = threading.Lock()  # scene creation and deletion
         # Which scenes came from a built-in simulated scene (name, seed), kept beside the store so that a
         # restarted server can rebuild their simulators when a plan is asked for.
@@ -61,9 +80,11 @@ class Service:
         os.replace(tmp, self._sims_file)
 
     def require(self, scene: str) -> None:
-        if not self.store.has_scene(scene):
+        if scene not in self.ids:
             raise Problem(404, "scene-not-found", "No such scene",
                           f"there is no scene {scene!r}; POST /scenes makes one", scene=scene)
 
     def close(self) -> None:
+        for sim in self.sims.values():
+            sim.close()
         self.store.close()

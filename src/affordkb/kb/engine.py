@@ -182,14 +182,36 @@ class PrologEngine:
         Raises:
             QueryError: the goal could not be read, called an unknown predicate, hit a limit, or was refused.
         """
+        future = self.submit_query(goal, scene, limit, time_limit, inference_limit, sandboxed, text_limit, stack_limit)
+        return self.answers(future.result())
+
+    def submit_query(
+        self,
+        goal: str,
+        scene: str | None = None,
+        limit: int = DEFAULT_MAX_ANSWERS,
+        time_limit: float = DEFAULT_TIME_LIMIT_S,
+        inference_limit: int = DEFAULT_INFERENCE_LIMIT,
+        sandboxed: bool = False,
+        text_limit: int = DEFAULT_TEXT_LIMIT,
+        stack_limit: int = DEFAULT_STACK_LIMIT,
+    ) -> Future:
+        """query() without waiting: a Future of the reply text, for answers(). An asyncio caller awaits it with
+        asyncio.wrap_future() and so holds no thread while Prolog works."""
         from affordkb.kb.namespace import scene_graph_iri
 
         graph = str(scene_graph_iri(scene)) if scene else ""
-        bounds = [str(int(limit)), repr(float(time_limit)), str(int(inference_limit))]
+        args = [goal, graph, str(int(limit)), repr(float(time_limit)), str(int(inference_limit))]
         if sandboxed:
-            reply = self.call_json("py_safe_query", goal, graph, *bounds, str(int(text_limit)), str(int(stack_limit)))
+            name, args = "py_safe_query", [*args, str(int(text_limit)), str(int(stack_limit))]
         else:
-            reply = self.call_json("py_query", goal, graph, *bounds)
+            name = "py_query"
+        return self.submit(lambda: self._call_text("akb_bridge", name, args))
+
+    @staticmethod
+    def answers(reply_text: str) -> Answers:
+        """The Answers of a reply from submit_query(); QueryError if the goal failed to run."""
+        reply = json.loads(reply_text)
         if not reply["ok"]:
             err = reply["error"]
             details = {k: v for k, v in err.items() if k not in ("kind", "message")}

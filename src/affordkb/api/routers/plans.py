@@ -54,16 +54,20 @@ def plan(request: Request, body: PlanIn, scene: str = SceneId) -> dict:
                       f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Create the scene from a "
                       'built-in simulated scene (POST /scenes {"builtin": "clutter", "seed": 0}) to plan in it.',
                       scene=scene)
-    with sim.lock:
-        task, obj = _task_object(sim, body)
-        names = sorted(o.name for o in sim.pipeline.graph.objects) if sim.pipeline.graph else []
-        if obj not in names:
-            raise Problem(422, "object-not-found", "No such object",
-                          f"object: no perceived object {obj!r} in scene {scene!r}; perceived: {', '.join(names)}",
-                          part="object")
-        sim.pipeline.perceive(target=obj)  # the risk edges from the object to grasp
-        try:
-            result, _target, _checker = sim.pipeline.plan(task, obj, body.method)
-        except ValueError as e:  # an unknown task, named with the known ones
-            raise Problem(422, "unknown-task", "Unknown task", f"task: {e}", part="task") from None
-    return result.to_dict(top=s.limits.plan_top)
+    return sim.run(_plan, sim, scene, body, s.limits.plan_top)
+
+
+def _plan(sim, scene: str, body: PlanIn, top: int) -> dict:
+    """On the scene's simulator thread: ground, perceive the risk edges from the object, plan."""
+    task, obj = _task_object(sim, body)
+    names = sorted(o.name for o in sim.pipeline.graph.objects) if sim.pipeline.graph else []
+    if obj not in names:
+        raise Problem(422, "object-not-found", "No such object",
+                      f"object: no perceived object {obj!r} in scene {scene!r}; perceived: {', '.join(names)}",
+                      part="object")
+    sim.pipeline.perceive(target=obj)  # the risk edges from the object to grasp
+    try:
+        result, _target, _checker = sim.pipeline.plan(task, obj, body.method)
+    except ValueError as e:  # an unknown task, named with the known ones
+        raise Problem(422, "unknown-task", "Unknown task", f"task: {e}", part="task") from None
+    return result.to_dict(top=top)

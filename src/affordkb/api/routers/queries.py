@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from fastapi import APIRouter, Depends, Request
+from fastapi.responses import JSONResponse
 
 from affordkb.api.answers import answers_json
 from affordkb.api.auth import require_token
@@ -21,8 +24,9 @@ router = APIRouter(prefix="/scenes", tags=["queries"])
                          "collision_risk/3, replan_needed/2, explain/2 ...). Files, shell, network, halt, changes "
                          "to the database or the rules, and output are refused (403, saying why); a goal that runs "
                          "past its time, inference or memory limit is stopped (422).",
-             responses=problem_responses(400, 401, 403, 404, 413, 422), dependencies=[Depends(require_token)])
-def query(request: Request, body: QueryIn, scene: str = SceneId) -> QueryOut:
+             response_model=QueryOut, responses=problem_responses(400, 401, 403, 404, 413, 422),
+             dependencies=[Depends(require_token)])
+async def query(request: Request, body: QueryIn, scene: str = SceneId) -> JSONResponse:
     s = request.app.state.service
     lim = s.limits
     s.require(scene)
@@ -32,10 +36,12 @@ def query(request: Request, body: QueryIn, scene: str = SceneId) -> QueryOut:
     limit = min(body.limit or lim.query_answers_default, lim.query_answers_max)
     timeout_ms = min(body.timeout_ms or lim.query_timeout_ms_default, lim.query_timeout_ms_max)
     goal = body.goal.strip().removesuffix(".")
+    # Awaited on the event loop: no worker thread waits while the engine thread proves the goal.
+    reply = await asyncio.wrap_future(s.engine.submit_query(
+        goal, scene=scene, limit=limit, time_limit=timeout_ms / 1000, inference_limit=lim.query_inference_limit,
+        sandboxed=True, text_limit=lim.query_text_limit_chars, stack_limit=lim.query_stack_limit_bytes))
     try:
-        answers = s.engine.query(goal, scene=scene, limit=limit, time_limit=timeout_ms / 1000,
-                                 inference_limit=lim.query_inference_limit, sandboxed=True,
-                                 text_limit=lim.query_text_limit_chars, stack_limit=lim.query_stack_limit_bytes)
+        answers = s.engine.answers(reply)
     except QueryError as e:
         raise kb_problem(e, "goal") from None
-    return QueryOut(**answers_json(answers))
+    return JSONResponse(answers_json(answers))  # already the shape of QueryOut: skip validating it again

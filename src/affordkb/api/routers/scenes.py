@@ -104,7 +104,7 @@ async def create_scene(request: Request, response: Response, id: str | None = Ne
 
 def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response: Response) -> SceneCreated:
     with s._lock:
-        if s.store.has_scene(scene):
+        if scene in s.ids:
             raise Problem(409, "scene-exists", "Scene exists", f"id: a scene {scene!r} exists already; PATCH or "
                           "DELETE it", part="id", scene=scene)
         if builtin is not None:
@@ -114,6 +114,7 @@ def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response
                 s.store.replace(scene, triples, source="body")
             except KBError as e:
                 raise kb_problem(e, "body") from None
+        s.ids.add(scene)
     response.headers["Location"] = f"/scenes/{scene}"
     return SceneCreated(id=scene, triples=s.store.size(scene), plannable=scene in s.sims)
 
@@ -135,17 +136,24 @@ def build_sim(s: Service, scene: str, b: BuiltinIn) -> SimScene:
         raise Problem(422, "unknown-builtin", "Unknown built-in scene",
                       f"builtin: no built-in scene {b.builtin!r}; scenes: {', '.join(SCENES)}", part="builtin")
     layout, target = builtin_scene(b.builtin, seed=b.seed)
-    p = Pipeline(scene, seed=b.seed, engine=s.engine, store=s.store, layout=layout, target=target)
+    sim = SimScene(b.builtin, b.seed)
+
+    def simulate():
+        p = Pipeline(scene, seed=b.seed, engine=s.engine, store=s.store, layout=layout, target=target)
+        p.reset()
+        p.perceive()
+        return p
+
     fresh = not s.store.has_scene(scene)
     s.store.create(scene)
     try:
-        p.reset()
-        p.perceive()
+        sim.pipeline = sim.run(simulate)
     except Exception:
         if fresh:
             s.store.drop(scene)  # a new scene is there whole or not at all
+        sim.close()
         raise
-    return SimScene(b.builtin, b.seed, p)
+    return sim
 
 
 @router.get("/{scene}", summary="A scene's triples, as Turtle, JSON-LD or N-Triples by Accept",
@@ -194,9 +202,9 @@ def delete_scene(request: Request, scene: str = SceneId) -> Response:
     with s._lock:
         s.require(scene)
         s.store.drop(scene)
+        s.ids.discard(scene)
         sim = s.sims.pop(scene, None)
         s.record(scene, None)
-    close = getattr(sim.pipeline.env, "close", None) if sim is not None else None
-    if close is not None:
-        close()
+    if sim is not None:
+        sim.close()
     return Response(status_code=204)
