@@ -171,6 +171,8 @@ class SceneWriter:
 
     def write(self, graph: SceneGraph) -> tuple[int, int]:
         """Commit the graph as a diff; return (added, removed). Nothing is written if validation fails."""
+        # The store is the truth: the execution monitor writes risk edges into this scene between frames.
+        self.current = self.store.triples(self.scene) if self.store.has_scene(self.scene) else set()
         new = self._stabilise(graph.triples())
         added = new - self.current
         removed = self.current - new

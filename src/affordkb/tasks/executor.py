@@ -192,6 +192,8 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     log.slip_deg.append(deg)
     held_through = out.reason.value != "object slipped out of the hand"
     log.stable.append(held_through and mm <= PARAMS["stable_slip_mm"] and deg <= PARAMS["stable_slip_deg"])
+    # Let go and back off unwatched: the pick's monitor still sits on the skills, with the KB as it was then.
+    pipe.skills.callback = None
     pipe.skills.retreat()
     placed = p.holds(pipe.env)
     log.places.append(placed)
