@@ -8,7 +8,7 @@ import queue
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future
-from ctypes import byref, c_char_p
+from ctypes import byref, c_char_p, c_void_p
 from dataclasses import dataclass
 from typing import Any
 
@@ -104,6 +104,10 @@ class PrologEngine:
         """Call module:name(Args..., Out) with text arguments; return Out's text."""
         c = self._c
         arity = len(args) + (1 if out else 0)
+        # PL_get_chars(BUF_STACK) pushes its text on the thread's buffer stack, which no foreign frame pops:
+        # without a mark and its release every answer's text stayed, about 0.5 KB a call.
+        mark = c_void_p()
+        c._lib.PL_mark_string_buffers(byref(mark))
         fid = c.PL_open_foreign_frame()
         try:
             refs = c.PL_new_term_refs(max(arity, 1))
@@ -130,6 +134,7 @@ class PrologEngine:
                 c.PL_cut_query(qid)
         finally:
             c.PL_discard_foreign_frame(fid)
+            c._lib.PL_release_string_buffers_from_mark(mark)
 
     def _text_of(self, term) -> str:
         c = self._c
