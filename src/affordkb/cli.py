@@ -330,6 +330,24 @@ def cmd_plan(args) -> int:
     return 0 if plan.ranked else 1
 
 
+SERVE_NOTES = """
+endpoints (details and schemas at /docs, the spec at /openapi.json):
+  GET    /health                  the server and its Prolog engine answer
+  GET    /scenes                  the scenes held
+  POST   /scenes[?id=ID]          create: Turtle, JSON-LD, N-Triples, a JSON scene graph, or
+                                  {"builtin": NAME, "seed": N} (simulated and perceived: plannable)
+  GET    /scenes/ID               Turtle, JSON-LD or N-Triples, by Accept
+  PATCH  /scenes/ID               {"add": RDF, "remove": RDF, "format": "turtle"}, one validated transaction
+  DELETE /scenes/ID
+  POST   /scenes/ID/query         {"goal", "limit", "timeout_ms"}: sandboxed (library(sandbox)), answers as JSON
+  POST   /scenes/ID/plan          {"task", "object"} or {"instruction"}, "method": a GraspPlan (built-in scenes)
+  GET    /scenes/ID/risk          collision-risk edges and gripped objects
+  GET    /scenes/ID/replan        replan_needed/2: must the robot replan?
+Errors are application/problem+json naming the part of the request at fault. With a token, every write,
+query and plan needs `Authorization: Bearer T`; reads do not. Limits (body size, query time, inferences,
+answers, text and stack sizes) are in src/affordkb/api/limits.json."""
+
+
 def cmd_serve(args) -> int:
     try:
         import uvicorn
@@ -435,10 +453,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("serve", "serve grasp plans and sandboxed knowledge queries over HTTP (OpenAPI at /docs)", cmd_serve,
              "affordkb serve --port 8000 --store scenes.db --token s3cret\n"
-             "  curl -H 'Content-Type: text/turtle' --data-binary @examples/kitchen.ttl "
-             "'localhost:8000/scenes?id=kitchen'\n"
-             "  curl -H 'Content-Type: application/json' -d '{\"goal\": \"grasp_part(pouring, mug0, P)\"}' "
-             "localhost:8000/scenes/kitchen/query")
+             "  curl -H 'Authorization: Bearer s3cret' -H 'Content-Type: text/turtle' "
+             "--data-binary @examples/kitchen.ttl 'localhost:8000/scenes?id=kitchen'\n"
+             "  curl -H 'Authorization: Bearer s3cret' -H 'Content-Type: application/json' "
+             "-d '{\"goal\": \"grasp_part(pouring, mug0, P)\"}' localhost:8000/scenes/kitchen/query\n"
+             "  curl -H 'Authorization: Bearer s3cret' -H 'Content-Type: application/json' "
+             "-d '{\"builtin\": \"clutter\", \"seed\": 0}' 'localhost:8000/scenes?id=clutter'\n"
+             "  curl -H 'Authorization: Bearer s3cret' -H 'Content-Type: application/json' "
+             "-d '{\"task\": \"pouring\", \"object\": \"mug0\"}' localhost:8000/scenes/clutter/plan\n"
+             + SERVE_NOTES)
     sp.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine only)")
     sp.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     sp.add_argument("--store", metavar="DIR", help="keep scenes on disk here (Oxigraph); they survive restarts, even "

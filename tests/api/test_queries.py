@@ -31,6 +31,8 @@ REFUSALS = {
     "infinite_between": ("between(1, inf, X), X < 0", 422, None),
     "deep_recursion": ("numlist(1, 100000000, L), msort(L, _)", 422, None),
     "huge_list": ("length(L, 2000000000)", 422, None),
+    # GMP multiplies in C, where no time limit reaches: the stack limit bounds the numbers, so the overshoot.
+    "huge_integer": ("X is 7**150000000, Y is X*X, Y < 0", 422, None),
     "huge_atom_format": ("format(atom(A), '~*c', [2000000000, 0'x])", 403, "refused-goal"),
     "huge_atom_doubling": ("length(L, 30), foldl([_, A0, A]>>atom_concat(A0, A0, A), L, x, Big)", 422,
                            "resource-limit"),

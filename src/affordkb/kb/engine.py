@@ -22,7 +22,7 @@ DEFAULT_MAX_ANSWERS = 1000
 # Sandboxed goals (from untrusted clients) also bound their memory: the longest text one concatenation
 # (and all answers together) may hold, and the Prolog stacks.
 DEFAULT_TEXT_LIMIT = 1_000_000
-DEFAULT_STACK_LIMIT = 256 * 1024 * 1024
+DEFAULT_STACK_LIMIT = 64 * 1024 * 1024
 
 
 @dataclass
