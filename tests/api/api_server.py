@@ -14,6 +14,19 @@ import httpx
 
 ROOT = Path(__file__).resolve().parents[2]
 STARTUP_S = 90  # SWI-Prolog, the rules and the knowledge graphs load first
+TOKEN = "test-token-0123"
+KITCHEN = (ROOT / "examples" / "kitchen.ttl").read_text()
+AKB = "https://w3id.org/affordkb#"
+PROBLEM = "application/problem+json"
+
+
+def assert_problem(r: httpx.Response, status: int, kind: str) -> dict:
+    """r is a problem+json of this status and problem type, with a detail; its body."""
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"].startswith(PROBLEM)
+    body = r.json()
+    assert body["type"].endswith("/" + kind) and body["status"] == status and body["detail"], body
+    return body
 
 
 def free_port() -> int:

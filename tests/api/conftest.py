@@ -5,10 +5,8 @@ import pytest
 pytest.importorskip("fastapi")
 pytest.importorskip("uvicorn")
 
-from api_server import ROOT, Server  # noqa: E402
+from api_server import KITCHEN, TOKEN, Server  # noqa: E402
 
-TOKEN = "test-token-0123"
-KITCHEN = (ROOT / "examples" / "kitchen.ttl").read_text()
 _ids = itertools.count()
 
 

@@ -1,9 +1,6 @@
 """With --store DIR, a server killed with SIGKILL comes back with every scene it acknowledged."""
 
-from api_server import Server
-from test_scenes import AKB
-
-from conftest import KITCHEN
+from api_server import AKB, KITCHEN, Server
 
 TOKEN = "persist"
 

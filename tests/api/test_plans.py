@@ -1,7 +1,7 @@
 """Plans over HTTP, in a scene made from a built-in simulated scene (perception wrote its graph)."""
 
 import pytest
-from test_scenes import assert_problem
+from api_server import assert_problem
 
 pytest.importorskip("robosuite")
 pytest.importorskip("fcl")

@@ -3,7 +3,7 @@
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from test_scenes import AKB, assert_problem
+from api_server import AKB, assert_problem
 
 # Each goal must come back refused (403) or stopped by a limit (422) while the server keeps answering.
 REFUSALS = {

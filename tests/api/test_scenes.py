@@ -2,24 +2,13 @@
 
 import rdflib
 import rdflib.compare
+from api_server import AKB, KITCHEN, assert_problem
 
 from affordkb.api.settings import Limits
-from conftest import KITCHEN
-
-PROBLEM = "application/problem+json"
-AKB = "https://w3id.org/affordkb#"
 
 
 def triples_of(text: str, fmt: str) -> set:
     return set(rdflib.Graph().parse(data=text, format=fmt))
-
-
-def assert_problem(r, status: int, kind: str) -> dict:
-    assert r.status_code == status, r.text
-    assert r.headers["content-type"].startswith(PROBLEM)
-    body = r.json()
-    assert body["type"].endswith("/" + kind) and body["status"] == status and body["detail"], body
-    return body
 
 
 def test_health(server):

@@ -6,8 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from conftest import KITCHEN, TOKEN
+from api_server import KITCHEN, TOKEN
 
 pytest.importorskip("schemathesis")
 
