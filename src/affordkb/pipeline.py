@@ -57,8 +57,9 @@ class Pipeline:
 
     def __init__(self, scene: str, seed: int = 0, engine: PrologEngine | None = None, store: Store | None = None,
                  encoder: str = "auto", camera: str = "agentview", size: int = 256, layout=None,
-                 target: str | None = None) -> None:
-        """`scene` names a built-in scene, or, with `layout` given, only the scene's graph in the store."""
+                 target: str | None = None, builder: SceneGraphBuilder | None = None) -> None:
+        """`scene` names a built-in scene, or, with `layout` given, only the scene's graph in the store.
+        `builder` shares a scene-graph builder (its language model takes seconds to load) across pipelines."""
         from affordkb.sim.builtin import builtin_scene
 
         self.scene, self.seed, self.camera, self.size = scene, seed, camera, size
@@ -67,9 +68,14 @@ class Pipeline:
         else:
             self.layout, self.target = layout, target
         self.engine = engine or shared_engine()
-        self.store = store or Store(engine=self.engine)
-        self.kb = knowledge_graph()
-        self.builder = SceneGraphBuilder(self.kb, encoder=encoder, robot_base=ROBOT_BASE)
+        if store is None:
+            store = Store(engine=self.engine)
+            # The engine outlives pipelines: a scene of this name left in Prolog by an earlier pipeline
+            # would mix its triples with ours (two risk scores on one edge).
+            store.drop(scene)
+        self.store = store
+        self.kb = builder.kb if builder is not None else knowledge_graph()
+        self.builder = builder or SceneGraphBuilder(self.kb, encoder=encoder, robot_base=ROBOT_BASE)
         self.writer = SceneWriter(self.store, scene)
         self.planner = GraspPlanner(self.engine)
         self.env = None
@@ -139,7 +145,8 @@ class Pipeline:
                 counts from the attempt's start), PoseNoise (on the monitor's poses), ArmError (on the
                 commanded grasp).
 
-        After a successful execute the object is held and lifted and `self.skills` is the live Skills.
+        After a successful execute the object is held and lifted and `self.skills` is the live Skills, its
+        callback `callback` again (the pick's monitor and disturbances are off it).
         """
         from affordkb.sim.disturb import split
         from affordkb.sim.monitor import ExecutionMonitor, compose
@@ -176,6 +183,8 @@ class Pipeline:
             if mon is not None:
                 triggers += mon.triggers
                 total_replans += result.replans
+            # The pick's monitor watched the pick's path: later skills on self.skills run without it.
+            skills.callback = callback
             if result.success:
                 result.triggers, result.replans, result.steps = triggers, total_replans, steps
                 result.kb_seconds = sum(m.kb_seconds for m in self.monitors)

@@ -189,3 +189,22 @@ def test_push_moves_the_neighbour_once_and_every_thins_the_checks(scene):
     for _ in range(9):
         m(sk, "pregrasp")
     assert (m.steps, m.checked) == (9, 3)
+
+
+def test_push_into_path_finds_a_shove_the_monitor_sees(scene):
+    from affordkb.sim.disturb import push_into_path
+    from affordkb.sim.monitor import ExecutionMonitor
+    from affordkb.sim.skills import Skills
+
+    p, plan = fresh(scene)
+    push = push_into_path(p.env, OBJ, plan.best.pose, at_step=0, standoff=0.1)
+    assert push is not None and push.neighbour != OBJ and 0 < np.linalg.norm(push.offset) <= 0.12
+    m = ExecutionMonitor(p, OBJ)
+    m.set_pick(plan.best.pose, 0.1, 0.3, plan.best.width)
+    sk = Skills(p.env)
+    m(sk, "approach")
+    assert not any(e.trajectory for e in m.last_edges)  # the planned path is clear ...
+    push(sk, "approach")
+    m(sk, "approach")
+    hit = {e.target: e for e in m.last_edges}[push.neighbour]
+    assert hit.trajectory  # ... until the shove puts the neighbour in it

@@ -116,6 +116,52 @@ class ArmError:
         return pose.shifted(self.offset)
 
 
+def push_into_path(env, obj: str, grasp: np.ndarray, at_step: int, standoff: float, clearance: float = 0.01,
+                   max_shove: float = 0.12, neighbours=None) -> Push | None:
+    """The shortest horizontal shove that puts a neighbour of `obj` into the open fingers' approach to
+    `grasp` (4x4 grip-site pose, approaching from `standoff` back) while it stays `clearance` clear of
+    every other object, `obj` included; None when no neighbour within `max_shove` can get there.
+
+    For benchmarks of the monitor: "a neighbour pushed into the gripper's path" on any scene.
+    """
+    from affordkb.grasp.geometry import ObjectGeometry
+    from affordkb.grasp.gripper import PandaHand
+    from affordkb.perception.risk import body, box_gap, intersects, min_distance
+    from affordkb.sim.monitor import part_hulls
+
+    hand = PandaHand.load()
+    pre = grasp.copy()
+    pre[:3, 3] -= standoff * grasp[:3, 2]
+    # The fingers' sweep: they reach down to the object, and their boxes are tight (the palm's is not).
+    fingers = [k != "palm" for k in hand.piece_kinds]
+    ends = zip(hand.corners(pre, hand.usable_opening)[fingers], hand.corners(grasp, hand.usable_opening)[fingers])
+    sweep = body("path", [np.vstack([a, b]) for a, b in ends])
+    movable = [n for n in (neighbours or env.objects) if n != obj and env.objects[n].free_joint is not None]
+    bodies = {n: body(n, part_hulls(ObjectGeometry.from_sim(env, n))) for n in env.objects}
+    best: tuple[float, str, np.ndarray] | None = None
+    for n in movable:
+        b = bodies[n]
+        for r in np.arange(0.01, max_shove + 1e-9, 0.01):
+            if best is not None and r >= best[0]:
+                break
+            for a in np.linspace(0.0, 2 * np.pi, 24, endpoint=False):
+                off = np.array([r * np.cos(a), r * np.sin(a), 0.0])
+                delta = np.eye(4)
+                delta[:3, 3] = off
+                b.move(delta)
+                clear = all(box_gap(b, o) >= clearance or min_distance(b, o) >= clearance
+                            for m, o in bodies.items() if m != n)
+                if clear and intersects(sweep, b):
+                    best = (float(r), n, off)
+                    break
+            if best is not None and best[1] == n:
+                break
+        b.move(np.eye(4))
+    if best is None:
+        return None
+    return Push(best[1], at_step, offset=tuple(float(x) for x in best[2]))
+
+
 def split(disturbances) -> tuple[list, PoseNoise | None, list[ArmError]]:
     """Step callbacks, the pose noise (at most one) and the arm errors among a list of disturbances."""
     steps, noise, arm = [], None, []
