@@ -6,6 +6,10 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from affordkb.api.settings import Limits
+
+_LIMITS = Limits.load()  # the schema's bounds (the running server's own come from its Settings)
+
 SCENE_ID = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 LOCAL_NAME = r"^[A-Za-z_][A-Za-z0-9_.-]{0,127}$"
 Vector = list[float]
@@ -72,8 +76,8 @@ class SceneInfo(BaseModel):
 class PatchIn(Strict):
     """Triples to add and to remove, each as RDF text, in one validated transaction."""
 
-    add: str = Field("", max_length=4_000_000, description="RDF text of the triples to add")
-    remove: str = Field("", max_length=4_000_000, description="RDF text of the triples to remove")
+    add: str = Field("", description="RDF text of the triples to add")  # bodies are bounded by max_body_bytes
+    remove: str = Field("", description="RDF text of the triples to remove")
     format: Literal["turtle", "nt", "json-ld"] = "turtle"
 
 
@@ -99,9 +103,10 @@ class QueryOut(BaseModel):
 
 
 class PlanIn(Strict):
-    task: str | None = Field(None, min_length=1, max_length=200, description="pouring, cutting, pick_and_place ...")
+    task: str | None = Field(None, min_length=1, max_length=_LIMITS.max_name_chars,
+                             description="pouring, cutting, pick_and_place ...")
     object: str | None = Field(None, pattern=LOCAL_NAME, description="the object to grasp, e.g. mug0")
-    instruction: str | None = Field(None, min_length=1, max_length=500,
+    instruction: str | None = Field(None, min_length=1, max_length=_LIMITS.max_instruction_chars,
                                     description='instead of task and object: "pour with the mug"')
     method: Literal["full", "geometry", "collision", "com"] = "full"
 

@@ -16,6 +16,8 @@ class Limits:
 
     max_body_bytes: int
     max_goal_chars: int
+    max_name_chars: int
+    max_instruction_chars: int
     query_timeout_ms_default: int
     query_timeout_ms_max: int
     query_answers_default: int
