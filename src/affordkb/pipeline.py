@@ -301,7 +301,8 @@ class Pipeline:
         safe height (sim/params.json monitor.safe_height above the table), the scene is perceived again
         (with the object held) and the action runs again from there, so its straight path now starts
         above what was in the way. At most `max_replans` times; one more trigger fails with ABORTED.
-        The outcome's detail holds "replans" and "triggers".
+        The outcome's detail holds "replans" and "triggers". Of `disturbances`, pushes and pose noise
+        apply (a push that already fired in the pick does not fire again); an ArmError acts on grasps only.
         """
         from affordkb.sim import measure
         from affordkb.sim.disturb import split
@@ -311,9 +312,8 @@ class Pipeline:
         skills = self.skills
         if skills is None:
             raise RuntimeError("carry needs a held object: call execute first")
+        # A push that fired during the pick stays fired: the carry continues the same Skills (and steps).
         steps_cb, noise, _arm = split(disturbances)
-        for d in steps_cb:
-            getattr(d, "rearm", lambda: None)()
         mon = ExecutionMonitor(self, obj, noise=noise, allow=allow) if monitor else None
         if mon is not None:
             mon.set_free()
