@@ -49,10 +49,10 @@ def test_tasks_state_what_the_knowledge_must_do():
     got = {slug: (s.task, s.grasp_parts, s.variants, s.clutter) for slug in SUITE for s in [load_task(slug)]}
     assert got["cut_avoid_blade_grasp"][:2] == ("CuttingTask", {"knife_1": "Handle"})
     assert got["use_tool_functional_grasp"][:2] == ("HammeringTask", {"hammer_1": "Handle"})
-    assert got["grasp_tool_by_functional_parts"][:2] == ("UsingToolTask", {"screwdriver_1": "Handle"})
+    assert got["grasp_tool_by_functional_parts"][:2] == ("UsingToolTask", {"spatula_1": "Handle"})
     assert got["grasp_soft_deformables"][2] == {"butter_1": "soft"}
     assert got["grasp_slippery_surfaces"][2] == {"can_1": "slippery"}
-    assert got["precision_grasp_small_parts"][2] == {"screwdriver_1": "small"}
+    assert got["precision_grasp_small_parts"][2] == {"box_1": "small"}
     assert got["pick_from_clutter"][3] == {"mug_1": (6, 8)}
     mw = load_task("put_mug_in_microwave")
     assert mw.task == "PlaceInTask" and "close" in {a.predicate for a in mw.init}  # the door starts closed
@@ -96,10 +96,10 @@ def test_placements_follow_init():
     ts = layout_from_spec(load_task("bowl_drawer_to_plate"), 0)
     assert ts.layout.placement("bowl_1").support == "cabinet_1/drawer"
     x, y, _ = ts.layout.placement("plate_1").pos
-    assert -0.10 <= x <= 0.02 and 0.14 <= y <= 0.26  # main_table_plate_region's range
+    assert -0.14 <= x <= -0.06 and -0.28 <= y <= -0.20  # main_table_plate_region's range
     assert ts.names["cabinet_1_top_region"] == ("cabinet_1", "drawer")  # LIBERO's region name onto our drawer
     assert ts.names["main_table"] == "table"
-    assert ts.resolve("main_table_plate_region") == ("table", None, pytest.approx((-0.04, 0.20)))
+    assert ts.resolve("main_table_plate_region") == ("table", None, pytest.approx((-0.10, -0.24)))
     assert ts.resolve("cabinet_1_top_region") == ("cabinet_1", "drawer", None)
     assert ts.resolve("plate_1") == ("plate_1", None, None)
     clutter = layout_from_spec(load_task(CLUTTER), 0).layout
@@ -122,10 +122,12 @@ def test_on_a_host_without_regions_stacks_on_its_top():
     from affordkb.tasks.scenes import layout_from_spec
 
     spec = parse_bddl(_spec("a_1 - mug b_1 - cookie_box", "(On b_1 main_table_r) (On a_1 b_1)"))
-    lay = layout_from_spec(spec, 0).layout
-    top, box = lay.placement("a_1"), lay.placement("b_1")
-    assert top.support == "b_1" and top.pos[:2] == box.pos[:2]
-    assert top.pos[2] == pytest.approx(box.pos[2] + object_facts(lay.model("b_1")).bbox_hi[2] + 0.002)
+    ts = layout_from_spec(spec, 0)
+    assert ts.names["a_1"] == "mug_1" and ts.names["b_1"] == "cookie_box_1"  # named after what we built
+    lay = ts.layout
+    top, box = lay.placement("mug_1"), lay.placement("cookie_box_1")
+    assert top.support == "cookie_box_1" and top.pos[:2] == box.pos[:2]
+    assert top.pos[2] == pytest.approx(box.pos[2] + object_facts(lay.model("cookie_box_1")).bbox_hi[2] + 0.002)
 
 
 @needs_sim
@@ -160,8 +162,20 @@ def test_libero_files_with_known_types_lay_out():
     spec = load_bddl(files["LIVING_ROOM_SCENE1_put_both_the_alphabet_soup_and_the_cream_cheese_box_in_the_basket"])
     ts = layout_from_spec(spec, 0)
     cats = {m.name: m.category for m in ts.layout.models}
-    assert cats["alphabet_soup_1"] == "Can" and cats["cream_cheese_1"] == "Box" and cats["basket_1"] == "Basket"
+    assert {k: ts.names[k] for k in ("alphabet_soup_1", "cream_cheese_1", "basket_1", "living_room_table")} == {
+        "alphabet_soup_1": "can_1", "cream_cheese_1": "box_1", "basket_1": "basket_1", "living_room_table": "table"}
+    assert cats["can_1"] == "Can" and cats["box_1"] == "Box" and cats["basket_1"] == "Basket"
     assert ts.names["basket_1_contain_region"] == ("basket_1", "inside")
+    assert ts.target == "can_1"
+
+
+def test_sim_names_say_what_was_built():
+    from affordkb.tasks.scenes import sim_names
+
+    cats = {"main_table": "Table", "porcelain_mug_1": "Mug", "mug_1": "Mug", "akita_black_bowl_2": "Bowl",
+            "thing": "CuttingBoard", "wine_bottle_1": "WineBottle"}
+    assert sim_names(cats) == {"porcelain_mug_1": "mug_2", "mug_1": "mug_1", "akita_black_bowl_2": "bowl_2",
+                               "thing": "cutting_board_1", "wine_bottle_1": "wine_bottle_1"}
 
 
 # -- in the simulator ------------------------------------------------------------------------------------------------

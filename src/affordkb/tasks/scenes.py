@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -80,6 +81,35 @@ def region_of(cat: str, region: str, host: str) -> str:
     aliases = sorted(_types()["regions"].get(cat, {}))
     raise SceneError(f"{host} ({cat}) has no region {region!r}; its regions: {model_regions}"
                      + (f", or LIBERO's {aliases}" if aliases else ""))
+
+
+def _snake(cat: str) -> str:
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", cat).lower()
+
+
+def sim_names(cats: dict[str, str]) -> dict[str, str]:
+    """A sim name for each BDDL object: its category's word and the name's index (``akita_black_bowl_1`` ->
+    ``bowl_1``). Perception labels an object by its name, so the name says what we built, not what
+    LIBERO's asset was. A name already of that form stays as it is; a taken one takes the next free index."""
+    out: dict[str, str] = {}
+    rest = []
+    for n, c in cats.items():
+        if c == "Table":
+            continue
+        if re.fullmatch(rf"{_snake(c)}_\d+", n):
+            out[n] = n
+        else:
+            rest.append(n)
+    taken = set(out.values())
+    for n in rest:
+        stem = _snake(cats[n])
+        m = re.search(r"_(\d+)$", n)
+        i = int(m.group(1)) if m else 1
+        while f"{stem}_{i}" in taken:
+            i += 1
+        out[n] = f"{stem}_{i}"
+        taken.add(out[n])
+    return {n: out[n] for n in cats if n in out}
 
 
 @dataclass(frozen=True)
@@ -140,7 +170,9 @@ class _Layout:
         self.b = SceneBuilder(seed=seed, params=params, randomize=randomize)
         self.rng = self.b.rng
         self.cats = {n: category_of(t) for n, t in {**spec.fixtures, **spec.objects}.items()}
-        self.names: dict[str, str | RegionRef] = {n: (TABLE if c == "Table" else n) for n, c in self.cats.items()}
+        self.sim = sim_names(self.cats)
+        self.names: dict[str, str | RegionRef] = {n: (TABLE if c == "Table" else self.sim[n])
+                                                  for n, c in self.cats.items()}
         self.table_ranges: dict[str, tuple] = {}
         for full, reg in spec.regions.items():
             tcat = self.cats.get(reg.target)
@@ -151,8 +183,8 @@ class _Layout:
                     self.table_ranges[full] = _clip(reg, params)
                     self.names[full] = (TABLE, None)
             else:
-                self.names[full] = (reg.target, region_of(tcat, reg.name, reg.target))
-        self.stacked: list[tuple[str, str]] = []
+                self.names[full] = (self.sim[reg.target], region_of(tcat, reg.name, reg.target))
+        self.stacked: list[tuple[str, str, str]] = []  # (BDDL name, sim name, sim name of the host)
 
     def where(self) -> dict[str, tuple[str, str]]:
         """Each placed thing -> (predicate, where) from :init, refusing what cannot be laid out."""
@@ -196,7 +228,7 @@ class _Layout:
             if not progress:
                 raise SceneError(f"{self.spec.source}: :init places {', '.join(pending)} on each other in a cycle")
         for obj, (lo, hi) in self.spec.clutter.items():
-            self._clutter(obj, lo, hi)
+            self._clutter(self.sim[obj], lo, hi)
         layout = self._stack(self.b.build())
         target = self._target()
         return TaskScene(dataclasses.replace(layout, target=target), self.names, target, self.spec,
@@ -231,16 +263,15 @@ class _Layout:
         if self._stage(where, n) < 2:
             return None
         w = where[n]
-        ref = self.names[w[1]]
-        return ref if isinstance(ref, str) else ref[0]
+        return self.spec.regions[w[1]].target if w[1] in self.spec.regions else w[1]
 
-    def _place(self, name: str, how: tuple[str, str] | None) -> None:
-        cat = self.cats[name]
-        variant = self.spec.variants.get(name, "")
+    def _place(self, bddl_name: str, how: tuple[str, str] | None) -> None:
+        cat, name = self.cats[bddl_name], self.sim[bddl_name]
+        variant = self.spec.variants.get(bddl_name, "")
         fixture = category(cat).fixture
         if how is None or self.names[how[1]] == TABLE:
             if fixture:
-                raise SceneError(f"{self.spec.source}: fixture {name} needs a table region in :init to stand in")
+                raise SceneError(f"{self.spec.source}: fixture {bddl_name} needs a table region in :init to stand in")
             self.b.add(cat, name, region="table", variant=variant)
             return
         pred, where = how
@@ -249,21 +280,21 @@ class _Layout:
             self._on_table_region(name, cat, variant, fixture, self.spec.regions[where], self.table_ranges[where])
             return
         if fixture:
-            raise SceneError(f"{self.spec.source}: fixture {name} can only stand on the table")
+            raise SceneError(f"{self.spec.source}: fixture {bddl_name} can only stand on the table")
         host, region = (ref, None) if isinstance(ref, str) else ref
         host_model = self.b.build().model(host)
         if region is None:
             names = [r.name for r in host_model.regions]
             if not names:
                 if pred == "in":
-                    raise SceneError(f"{self.spec.source}: In({name}, {host}): {host} has no region to be in")
-                self.stacked.append((name, host))  # stood on its top once everything else is placed
+                    raise SceneError(f"{self.spec.source}: In({bddl_name}, {how[1]}): {how[1]} has no region to be in")
+                self.stacked.append((bddl_name, name, host))  # stood on its top once everything else is placed
                 return
             region = "top" if pred == "on" and "top" in names else names[0]
         try:
             self.b.add(cat, name, inside=(host, region), variant=variant)
         except PlacementError as e:
-            raise SceneError(f"{self.spec.source}: {name} cannot be placed in {host}/{region}: {e}") from None
+            raise SceneError(f"{self.spec.source}: {bddl_name} cannot be placed in {host}/{region}: {e}") from None
 
     def _on_table_region(self, name, cat, variant, fixture, region: Region, ranges) -> None:
         for _ in range(self.params.scene.max_tries):
@@ -285,14 +316,14 @@ class _Layout:
 
     def _stack(self, layout: SceneLayout) -> SceneLayout:
         """Stands the objects put On a host without regions on its top (as builtin.stacked_scene does)."""
-        for name, host in self.stacked:
+        for bddl, name, host in self.stacked:
             hp, hm = layout.placement(host), layout.model(host)
             scales = {}
             if self.b.randomize:  # the same per-object factors the builder draws for what it places
                 r = self.params.scene.randomize
                 scales = {"friction_scale": float(self.rng.uniform(*r["friction"])),
                           "density_scale": float(self.rng.uniform(*r["density"]))}
-            model = make_object(self.cats[name], name, rng=self.rng, variant=self.spec.variants.get(name, ""),
+            model = make_object(self.cats[bddl], name, rng=self.rng, variant=self.spec.variants.get(bddl, ""),
                                 params=self.params, **scales)
             top = hp.pos[2] + object_facts(hm).bbox_hi[2]
             pos = (hp.pos[0], hp.pos[1], top - object_facts(model).bbox_lo[2] + self.params.scene.drop_height)
