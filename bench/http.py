@@ -8,7 +8,8 @@ Clients are asyncio tasks of one process, each with its own keep-alive HTTP/1.1 
 
 Figures printed:
   - POST /scenes/{id}/query with grasp_part(pouring, mug0, P) at 1, 8 and 32 concurrent clients: p50/p99
-    latency, requests/s, errors (target at 8 clients: p50 under 5 ms, p99 under 25 ms, no errors);
+    latency, requests/s, errors (target at 8 clients: p50 under 5 ms, p99 under 25 ms, no errors); then the
+    same with the goal `true`, the floor every query pays;
   - POST /scenes/{id}/plan (task pouring, object mug0, method full) at 1, 8 and 32 clients: the same figures;
     plans of one scene share its simulator, so they queue;
   - the server's resident memory (RSS) before and after --memory-requests /query requests (target: flat).
@@ -38,6 +39,7 @@ import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
 GOAL = "grasp_part(pouring, mug0, P)"
+FLOOR_GOAL = "true"  # what every query pays: HTTP, JSON, the sandbox's checks, the engine thread's round trip
 CONCURRENCY = (1, 8, 32)
 
 
@@ -147,9 +149,10 @@ def main() -> None:
                 print(f"built-in scene 'mug' simulated and perceived in {time.perf_counter() - t0:.1f} s")
         body = {"goal": GOAL}
         asyncio.run(load(url, "/scenes/kitchen/query", body, 4, 500))  # warm up
-        print(f"POST /scenes/kitchen/query {body} on loopback:")
-        for n in CONCURRENCY:
-            measured(server, "query", n, url, "/scenes/kitchen/query", body, args.queries)
+        for goal in (GOAL, FLOOR_GOAL):
+            print(f"POST /scenes/kitchen/query {{'goal': {goal!r}}} on loopback:")
+            for n in CONCURRENCY:
+                measured(server, "query", n, url, "/scenes/kitchen/query", {"goal": goal}, args.queries)
         if not args.no_plan:
             plan = {"task": "pouring", "object": "mug0", "method": "full"}
             asyncio.run(load(url, "/scenes/mug/plan", plan, 1, 2))  # warm up
