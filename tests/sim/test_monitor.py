@@ -1,7 +1,8 @@
 """The execution monitor on a real scene: MuJoCo physics, FCL risk (eq. 2), the store and SWI-Prolog's rules.
 
-One clutter scene (seed 0): the mug is picked by its body with the fingers closing along x; the bottle
-at x 0.22 stands 9 cm off. Pushed 5.5 cm toward the mug it stands in the path of the hand's +x finger.
+One clutter scene (seed 0), the mug picked for pick-and-place. The push is the shortest shove that puts a
+neighbour into the open fingers' approach to the planned grasp (sim.disturb.push_into_path), so the tests
+follow whatever grasp the planner prefers.
 """
 
 from __future__ import annotations
@@ -13,8 +14,7 @@ from affordkb.kb.namespace import AKB
 
 pytestmark = pytest.mark.slow
 
-OBJ, NEIGHBOUR = "mug0", "bottle0"
-PUSH = (-0.055, 0.04, 0.0)  # into the +x finger's path, 1.4 cm clear of the mug's body
+OBJ = "mug0"
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +25,16 @@ def scene(engine):
     p.reset()
     p.perceive(target=OBJ)
     plan, _t, _c = p.plan("pick_and_place", OBJ, "full")
-    assert plan.best.part == "body" and abs(plan.best.pose[0, 0]) > 0.9  # fingers close along world x
+    assert plan.ranked
     return p, plan
+
+
+def shove(p, plan, at_step: int):
+    from affordkb.sim.disturb import push_into_path
+
+    push = push_into_path(p.env, OBJ, plan.best.pose, at_step=at_step, standoff=0.1)
+    assert push is not None
+    return push
 
 
 def fresh(scene):
@@ -55,7 +63,7 @@ def test_no_trigger_without_a_push_and_few_writes(scene):
     assert m.kb_seconds > 0 and len(m.step_kb_seconds) == m.checked
     # Held and lifted: the KB says the gripper holds the mug, so replan_needed/2 applies.
     assert p.engine.query(f"gripped({OBJ})", scene=p.scene)
-    assert r.part == "body" == r.planned_part
+    assert r.part == plan.best.part == r.planned_part
     assert np.linalg.norm(seen["close"] - plan.best.pose[:3, 3]) < 0.006
     # The KB heard of the steps where an edge moved, not of every step; each write is a handful of triples
     # (an edge's score and time, a new or dropped edge, the grip), never the scene again.
@@ -66,19 +74,17 @@ def test_no_trigger_without_a_push_and_few_writes(scene):
 
 
 def test_push_into_the_path_triggers_a_replan_that_picks(scene):
-    from affordkb.sim.disturb import Push
-
     p, plan = fresh(scene)
-    push = Push(NEIGHBOUR, at_step=10, offset=PUSH)
+    push = shove(p, plan, at_step=10)
     r = p.execute(plan, disturbances=[push])
     assert push.fired_at == 10
     assert r.triggers, r.log
     t = r.triggers[0]
-    assert (t.object, t.neighbour, t.held) == (OBJ, NEIGHBOUR, False)
+    assert (t.object, t.neighbour, t.held) == (OBJ, push.neighbour, False)
     assert t.risk > t.threshold == pytest.approx(0.8)
     assert t.step >= 10 and t.skill == "pregrasp"
-    assert NEIGHBOUR in t.reason and "tau_coll" in t.reason and f"{t.risk:.2f}" in t.reason
-    assert any("monitor trigger" in line and NEIGHBOUR in line for line in r.log)
+    assert push.neighbour in t.reason and "tau_coll" in t.reason and f"{t.risk:.2f}" in t.reason
+    assert any("monitor trigger" in line and push.neighbour in line for line in r.log)
     # The replan took another grasp, from where the arm was, and it held.
     assert r.success and r.attempts == 1 and r.replans >= 1, r.log
     assert r.grasp_id != plan.best.id
@@ -179,12 +185,12 @@ def test_push_moves_the_neighbour_once_and_every_thins_the_checks(scene):
     from affordkb.sim.skills import Skills
 
     p, _plan = fresh(scene)
-    before = p.env.object_pose(NEIGHBOUR)[0]
-    push = Push(NEIGHBOUR, at_step=0, offset=PUSH)
+    before = p.env.object_pose("box0")[0]
+    push = Push("box0", at_step=0, offset=(0.0, -0.02, 0.0))  # away from the others, to the table's edge
     sk = Skills(p.env)
     push(sk, "pregrasp")
     push(sk, "pregrasp")
-    assert np.allclose(p.env.object_pose(NEIGHBOUR)[0] - before, PUSH, atol=1e-6)
+    assert np.allclose(p.env.object_pose("box0")[0] - before, (0.0, -0.02, 0.0), atol=1e-6)
     m = ExecutionMonitor(p, OBJ, every=3)
     for _ in range(9):
         m(sk, "pregrasp")
@@ -192,13 +198,12 @@ def test_push_moves_the_neighbour_once_and_every_thins_the_checks(scene):
 
 
 def test_push_into_path_finds_a_shove_the_monitor_sees(scene):
-    from affordkb.sim.disturb import push_into_path
     from affordkb.sim.monitor import ExecutionMonitor
     from affordkb.sim.skills import Skills
 
     p, plan = fresh(scene)
-    push = push_into_path(p.env, OBJ, plan.best.pose, at_step=0, standoff=0.1)
-    assert push is not None and push.neighbour != OBJ and 0 < np.linalg.norm(push.offset) <= 0.12
+    push = shove(p, plan, at_step=0)
+    assert push.neighbour != OBJ and 0 < np.linalg.norm(push.offset) <= 0.12
     m = ExecutionMonitor(p, OBJ)
     m.set_pick(plan.best.pose, 0.1, 0.3, plan.best.width)
     sk = Skills(p.env)
@@ -208,3 +213,19 @@ def test_push_into_path_finds_a_shove_the_monitor_sees(scene):
     m(sk, "approach")
     hit = {e.target: e for e in m.last_edges}[push.neighbour]
     assert hit.trajectory  # ... until the shove puts the neighbour in it
+
+
+def test_a_failed_preparation_fails_the_attempt_before_any_pick(scene):
+    from affordkb.sim.skills import Outcome, Reason
+
+    p, plan = fresh(scene)
+    calls = []
+
+    def prepare(skills):
+        calls.append(skills.steps)
+        return Outcome("open_door", Reason.NOT_MOVED)
+
+    r = p.execute(plan, attempts=1, prepare=prepare)
+    assert calls == [0] and not r.success and r.steps == 0
+    assert r.reason == "preparation failed: the joint did not reach its target"
+    assert r.log == ["attempt 1: preparation open_door failed: the joint did not reach its target"]
