@@ -66,4 +66,5 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
         kind = {404: "not-found", 405: "method-not-allowed"}.get(exc.status_code, "http-error")
-        return problem_response(Problem(exc.status_code, kind, str(exc.detail), str(exc.detail)), request.url.path)
+        return problem_response(Problem(exc.status_code, kind, str(exc.detail), str(exc.detail)), request.url.path,
+                                getattr(exc, "headers", None))  # e.g. 405's Allow
