@@ -34,6 +34,28 @@ class Span:
     plane_out: int
 
 
+_HULLS: dict[int, tuple[ObjectModel, tuple]] = {}
+
+
+def _rest_hulls(model: ObjectModel) -> tuple:
+    """Each convex piece of a model as (part, body, body rest pose, its inverse, hull vertices, hull faces),
+    the pieces given with every joint closed; computed once per model (models hold dicts: keyed by id,
+    the model kept with its entry so the id stays its own)."""
+    hit = _HULLS.get(id(model))
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    if len(_HULLS) > 512:
+        _HULLS.clear()
+    out = []
+    for piece in convex_pieces(model):
+        body = model.part(piece.part).body
+        rest = body_transform(model, body)
+        hull = trimesh.Trimesh(vertices=piece.vertices).convex_hull
+        out.append((piece.part, body, rest, np.linalg.inv(rest), np.asarray(hull.vertices), np.asarray(hull.faces)))
+    _HULLS[id(model)] = (model, tuple(out))
+    return _HULLS[id(model)][1]
+
+
 @dataclass
 class ObjectGeometry:
     """An object's convex pieces (world frame) grouped by part, and its centre of mass.
@@ -66,13 +88,12 @@ class ObjectGeometry:
         """A model's convex pieces placed at a 4x4 world pose (moving bodies at ``body_poses``, world)."""
         pose = np.eye(4) if pose is None else np.asarray(pose, dtype=float)
         grouped: dict[str, list[trimesh.Trimesh]] = {}
-        for piece in convex_pieces(model):
-            body = model.part(piece.part).body
-            rest = body_transform(model, body)  # the pieces are given with every joint closed
+        for part, body, rest, rest_inv, vertices, faces in _rest_hulls(model):
             now = (body_poses or {}).get(body, pose @ rest)
-            t = now @ np.linalg.inv(rest)
-            v = piece.vertices @ t[:3, :3].T + t[:3, 3]
-            grouped.setdefault(piece.part, []).append(trimesh.Trimesh(vertices=v).convex_hull)
+            t = now @ rest_inv
+            v = vertices @ t[:3, :3].T + t[:3, 3]
+            # A rigid motion keeps a convex hull a hull: move the one computed once, do not recompute it.
+            grouped.setdefault(part, []).append(trimesh.Trimesh(vertices=v, faces=faces, process=False))
         com = pose[:3, :3] @ np.asarray(object_facts(model).com) + pose[:3, 3]
         parts = {p: trimesh.util.concatenate(ms) for p, ms in grouped.items()}
         return cls(model.name, parts, com, pieces=grouped)

@@ -43,7 +43,7 @@ class PlanSettings:
     # rank by (s_geom, s_stable), check the best until `free_per_part` pass or `max_checks_per_part` were
     # checked. Unchecked candidates are not offered to the rules: each ranks below a checked free one.
     free_per_part: int = 3
-    max_checks_per_part: int = 150
+    max_checks_per_part: int = 400
 
 
 def by_id_part(candidates: list[GraspCandidate], cid: int) -> str:

@@ -89,6 +89,7 @@ class SceneGraphBuilder:
 
     def __init__(self, kb: Graph, detector: str | Detector = "sim", encoder: str = "auto",
                  robot_base: np.ndarray | None = None, visual: str = "auto") -> None:
+        self.kb = kb
         self.know = CategoryKnowledge(kb)
         self.detector = make_detector(detector) if isinstance(detector, str) else detector
         self.grounder = Grounder(kb, encoder)

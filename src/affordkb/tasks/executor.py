@@ -19,14 +19,19 @@ PARAMS = json.loads((Path(__file__).with_name("params.json")).read_text())
 
 
 class WorkerContext:
-    """What a worker keeps across trials: the Prolog engine and the store (one per process)."""
+    """What a worker keeps across trials (one per process): the Prolog engine, the store, and the scene-graph
+    builder with its language model, which takes seconds to load."""
 
     def __init__(self) -> None:
         from affordkb.kb.engine import shared_engine
-        from affordkb.kb.store import Store
+        from affordkb.kb.store import Store, knowledge_graph
+        from affordkb.perception.scene_graph import SceneGraphBuilder
+        from affordkb.pipeline import ROBOT_BASE
 
         self.engine = shared_engine()
         self.store = Store(engine=self.engine)
+        self.kb = knowledge_graph()
+        self.builder = SceneGraphBuilder(self.kb, robot_base=ROBOT_BASE)
 
 
 @dataclass
@@ -97,7 +102,8 @@ def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
     spec = load_task(trial.task)
     ts = layout_from_spec(spec, trial.seed)
     scene = f"run-{trial.task}-{trial.trial}"
-    pipe = Pipeline(scene, seed=trial.seed, engine=ctx.engine, store=ctx.store, layout=ts.layout, target=ts.target)
+    pipe = Pipeline(scene, seed=trial.seed, engine=ctx.engine, store=ctx.store, layout=ts.layout, target=ts.target,
+                    builder=ctx.builder)
     log = TrialLog()
     try:
         pipe.reset()
@@ -170,8 +176,12 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     t = time.perf_counter()
     plan, _, _ = pipe.plan(task_name, p.obj, method.planner)
     log.phase["plan"] += time.perf_counter() - t
+    from collections import Counter
+
+    why = Counter(plan.reasons.values()).most_common(3)
     log.lines.append(f"{p.obj}: {method.planner} plan for {task_name}: {len(plan.ranked)} acceptable grasps"
-                     + (f", best on the {plan.ranked[0].part}" if plan.ranked else ""))
+                     + (f", best on the {plan.ranked[0].part}" if plan.ranked else "")
+                     + (" (rejected: " + ", ".join(f"{n} {w}" for w, n in why) + ")" if why else ""))
     # One force-limited grip from the close to the release: the position servo squeezes a thin wall or
     # handle far less than a body, and switching servos while holding lets the object slip.
     with force_limited_grip(pipe.env, param("grip_force")):

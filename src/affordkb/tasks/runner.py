@@ -91,6 +91,25 @@ class ResultLog:
         self._f.close()
 
 
+# Each worker does small linear algebra (4x4 inverses, 3x3 fits) on one core: a multi-threaded BLAS
+# spinning on two cores that other workers use too made a 4x4 inverse take milliseconds.
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def limit_threads() -> None:
+    """One BLAS/OpenMP thread in this process and the processes it starts."""
+    for v in THREAD_VARIABLES:
+        os.environ[v] = "1"
+    try:  # libraries already loaded in this process ignore the variables
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:
+        pass
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(1)
+
+
 # -- worker side --------------------------------------------------------------------------------------------------
 _context = None
 
@@ -98,10 +117,12 @@ _context = None
 def _init_worker() -> None:
     # Each worker holds its own SWI-Prolog engine and models; loading them once per process, not per trial.
     os.environ.setdefault("MUJOCO_GL", "egl")
+    limit_threads()
     global _context
     from affordkb.tasks.executor import WorkerContext
 
     _context = WorkerContext()
+    limit_threads()  # again: the context loaded torch
 
 
 def run_trial_in_worker(trial: Trial) -> dict:
@@ -140,6 +161,7 @@ def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
 def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, on_row) -> None:
     # spawn, not fork: a forked child would inherit the parent's Prolog and GL state.
     ctx = multiprocessing.get_context("spawn")
+    limit_threads()
     queue, crashes = list(todo), {}
     while queue:
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
