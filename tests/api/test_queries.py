@@ -27,6 +27,7 @@ REFUSALS = {
     "flag": ("set_prolog_flag(occurs_check, true)", 403, "refused-goal"),
     "catch_limit": ("catch(repeat, _, true), fail", 403, "refused-goal"),
     "cleanup_after_limit": ("setup_call_cleanup(true, repeat, repeat), fail", 403, "refused-goal"),
+    "sleep": ("sleep(30)", 403, "refused-goal"),
     "infinite_loop": ("repeat, fail", 422, None),
     "infinite_between": ("between(1, inf, X), X < 0", 422, None),
     "deep_recursion": ("numlist(1, 100000000, L), msort(L, _)", 422, None),

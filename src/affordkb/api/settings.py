@@ -20,6 +20,7 @@ class Limits:
     max_instruction_chars: int
     query_timeout_ms_default: int
     query_timeout_ms_max: int
+    query_backstop_ms: int
     query_answers_default: int
     query_answers_max: int
     query_inference_limit: int

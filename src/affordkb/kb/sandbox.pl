@@ -122,6 +122,9 @@ refused_predicate(Name, any, "it reads input, which this service has none of") :
                   read_pending_codes, read_pending_chars]).
 refused_predicate(Name, any, "it would run code after a limit stopped the goal") :-
     member(Name, [setup_call_cleanup, call_cleanup, setup_call_catcher_cleanup, catch_with_backtrace]).
+refused_predicate(Name, any, "it blocks the engine thread, where a time limit does not interrupt a blocking wait") :-
+    member(Name, [sleep, thread_get_message, thread_peek_message, thread_send_message, thread_join, thread_wait,
+                  thread_idle, with_mutex, mutex_lock, mutex_unlock, wait_for_input, thread_create]).
 refused_predicate(Name, any, "it would stop the server") :-
     member(Name, [halt, abort, thread_exit, thread_signal, prolog]).
 refused_predicate(Name, any, "it runs programs on the server") :-

@@ -57,6 +57,9 @@ test(halt, Why == "it would stop the server") :-
     refused("halt", Why).
 test(halt_in_findall, Why == "it would stop the server") :-
     refused("findall(x, halt, _)", Why).
+test(sleep) :-
+    refused("sleep(30)", Why),
+    once(sub_string(Why, _, _, _, "blocks")).
 test(consult, Why == "it changes the loaded rules") :-
     refused("consult('/tmp/x.pl')", Why).
 test(format_to_atom) :-

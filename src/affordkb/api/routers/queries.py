@@ -24,7 +24,7 @@ router = APIRouter(prefix="/scenes", tags=["queries"])
                          "collision_risk/3, replan_needed/2, explain/2 ...). Files, shell, network, halt, changes "
                          "to the database or the rules, and output are refused (403, saying why); a goal that runs "
                          "past its time, inference or memory limit is stopped (422).",
-             response_model=QueryOut, responses=problem_responses(400, 401, 403, 404, 413, 422),
+             response_model=QueryOut, responses=problem_responses(400, 401, 403, 404, 413, 422, 504),
              dependencies=[Depends(require_token)])
 async def query(request: Request, body: QueryIn, scene: str = SceneId) -> JSONResponse:
     s = request.app.state.service
@@ -37,9 +37,17 @@ async def query(request: Request, body: QueryIn, scene: str = SceneId) -> JSONRe
     timeout_ms = min(body.timeout_ms or lim.query_timeout_ms_default, lim.query_timeout_ms_max)
     goal = body.goal.strip().removesuffix(".")
     # Awaited on the event loop: no worker thread waits while the engine thread proves the goal.
-    reply = await asyncio.wrap_future(s.engine.submit_query(
+    future = s.engine.submit_query(
         goal, scene=scene, limit=limit, time_limit=timeout_ms / 1000, inference_limit=lim.query_inference_limit,
-        sandboxed=True, text_limit=lim.query_text_limit_chars, stack_limit=lim.query_stack_limit_bytes))
+        sandboxed=True, text_limit=lim.query_text_limit_chars, stack_limit=lim.query_stack_limit_bytes)
+    try:
+        # A backstop past Prolog's own time limit, for what that limit cannot interrupt (C code): the client hears
+        # back, and a goal still waiting in the engine's queue is dropped.
+        reply = await asyncio.wait_for(asyncio.wrap_future(future), (timeout_ms + lim.query_backstop_ms) / 1000)
+    except asyncio.TimeoutError:
+        raise Problem(504, "engine-timeout", "The engine did not answer in time",
+                      f"goal: no answer within {timeout_ms + lim.query_backstop_ms} ms (the engine is busy or the "
+                      "goal ran where its time limit cannot stop it); try again later", part="goal") from None
     try:
         answers = s.engine.answers(reply)
     except QueryError as e:
