@@ -217,7 +217,7 @@ def test_every_task_builds_settles_and_starts_unsolved():
 # region, On an object (LIBERO's 3 cm rule). Not all tasks: a host's random spot may lie > 3 cm off the
 # plate's centre (On then fails, rightly), and things stacked on cylinders' floors sink a few mm in MuJoCo.
 SOLVABLE = ["put_mug_in_microwave", "box_and_butter_in_basket", "cut_avoid_blade_grasp", "bowl_drawer_to_plate",
-            "grasp_tool_by_functional_parts"]
+            "multi_object_reasoning", "grasp_tool_by_functional_parts"]
 
 
 @pytest.mark.slow

@@ -21,7 +21,7 @@ Names untyped at the end of ``:objects`` / ``:fixtures`` get the type ``object``
 LIBERO. ``;`` starts a comment. Sections other than the ones above (``:requirements``, anything
 new) are kept, as nested tuples of strings, in :attr:`TaskSpec.extra`.
 
-Our extensions (LIBERO files never need them; see also ``docs`` in the suite's README section):
+Our extensions (LIBERO files never need them; src/affordkb/tasks/suite/README.md lists them too):
 
 - ``(:task CuttingTask)``: the affordance task the grasp planner is given (a class of kb/tasks.ttl;
   default ``PickAndPlaceTask``).
