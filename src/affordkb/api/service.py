@@ -55,7 +55,7 @@ class Service:
         # The scene ids, kept here as well: this service is the store's only writer, and the check for a scene
         # must not wait for the store's lock on the event loop while a large write commits.
         self.ids: set[str] = set(self.store.scenes())
-        self._lock = threading.Lock()  # scene creation and deletion
+        self.lock = threading.Lock()  # scene creation and deletion
         # Which scenes came from a built-in simulated scene (name, seed), kept beside the store so that a
         # restarted server can rebuild their simulators when a plan is asked for.
         self._sims_file = Path(settings.store) / SIMS_FILE if settings.store else None

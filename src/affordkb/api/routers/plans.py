@@ -46,7 +46,7 @@ def plan(request: Request, body: PlanIn, scene: str = SceneId) -> dict:
     s.require(scene)
     sim = s.sims.get(scene)
     if sim is None and scene in s.recorded:  # made from a built-in scene before a restart: simulate it again
-        with s._lock:
+        with s.lock:
             sim = s.sims.get(scene) or build_sim(s, scene, BuiltinIn(**s.recorded[scene]))
             s.sims[scene] = sim
     if sim is None:

@@ -7,6 +7,7 @@ import uuid
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 from pydantic import ValidationError as PydanticError
+from starlette.concurrency import run_in_threadpool
 
 from affordkb.api.auth import require_token
 from affordkb.api.kb_problems import kb_problem
@@ -68,10 +69,14 @@ def list_scenes(request: Request) -> list[SceneInfo]:
              openapi_extra={"requestBody": _CREATE_BODY},
              responses=problem_responses(400, 401, 409, 413, 415, 422), dependencies=[Depends(require_token)])
 async def create_scene(request: Request, response: Response, id: str | None = NewId) -> SceneCreated:
-    s = _service(request)
     raw = await request.body()
     kind = media_type(request.headers.get("content-type"))
     scene = id or f"s{uuid.uuid4().hex[:12]}"
+    # Parsing, the store and the simulator block: off the event loop, which keeps answering queries meanwhile.
+    return await run_in_threadpool(_create_from_body, _service(request), scene, kind, raw, response)
+
+
+def _create_from_body(s: Service, scene: str, kind: str, raw: bytes, response: Response) -> SceneCreated:
     builtin: BuiltinIn | None = None
     if kind in RDF_MEDIA:
         try:
@@ -97,13 +102,11 @@ async def create_scene(request: Request, response: Response, id: str | None = Ne
         raise Problem(415, "unsupported-media-type", "Unsupported media type",
                       f"Content-Type {kind or '(none)'} is not one of {', '.join([*RDF_MEDIA, 'application/json'])}",
                       part="Content-Type")
-    from starlette.concurrency import run_in_threadpool  # the store and the simulator block: not on the event loop
-
-    return await run_in_threadpool(_create, s, scene, triples, builtin, response)
+    return _create(s, scene, triples, builtin, response)
 
 
 def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response: Response) -> SceneCreated:
-    with s._lock:
+    with s.lock:
         if scene in s.ids:
             raise Problem(409, "scene-exists", "Scene exists", f"id: a scene {scene!r} exists already; PATCH or "
                           "DELETE it", part="id", scene=scene)
@@ -199,7 +202,7 @@ def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchO
                responses=problem_responses(401, 404), dependencies=[Depends(require_token)])
 def delete_scene(request: Request, scene: str = SceneId) -> Response:
     s = _service(request)
-    with s._lock:
+    with s.lock:
         s.require(scene)
         s.store.drop(scene)
         s.ids.discard(scene)
