@@ -1,6 +1,6 @@
 """Benchmark of the HTTP service on loopback: /query and /plan latency and throughput, and the server's memory.
 
-Run:  .venv/bin/python bench/http.py [--queries 2000] [--plans 16] [--memory-requests 10000] [--no-plan]
+Run:  .venv/bin/python bench/http_service.py [--queries 2000] [--plans 16] [--memory-requests 10000] [--no-plan]
 
 It starts `affordkb serve` (in memory, one uvicorn process: the one Prolog engine thread serves every call) on a
 free loopback port, loads examples/kitchen.ttl as a scene, and a built-in simulated scene ("mug") for /plan.
@@ -19,20 +19,15 @@ Client and server share this machine's cores, so the figures include the client'
 # ruff: noqa: E402
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-# This file is bench/http.py: run as a script, its folder comes first on sys.path and would hide the standard
-# library's http package from httpx.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-
 import argparse
 import asyncio
 import json
 import os
 import socket
 import subprocess
+import sys
 import time
+from pathlib import Path
 
 import httpx
 import psutil
@@ -132,7 +127,7 @@ def main() -> None:
     ap.add_argument("--memory-requests", type=int, default=10_000, help="/query requests between the memory readings")
     ap.add_argument("--no-plan", action="store_true", help="skip /plan (it needs the sim extra)")
     args = ap.parse_args()
-    print(f"command: .venv/bin/python bench/http.py --queries {args.queries} --plans {args.plans} "
+    print(f"command: .venv/bin/python bench/http_service.py --queries {args.queries} --plans {args.plans} "
           f"--memory-requests {args.memory_requests}{' --no-plan' if args.no_plan else ''}")
     port = free_port()
     url = f"http://127.0.0.1:{port}"
