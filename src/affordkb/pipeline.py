@@ -266,13 +266,18 @@ class Pipeline:
         return new
 
     def retreat(self, skills, mon=None, held: bool = False):
-        """Straight up until the grip site is `safe_height` above the table (the monitor paused); from a side
-        approach, back along the approach first."""
+        """Straight up until the grip site is `safe_height` above the table and `clearance_above` above every
+        neighbour (at most `max_height` above the table; the monitor paused); from a side approach, back
+        along the approach first."""
         from affordkb.sim.monitor import monitor_params
 
         mp = monitor_params()
         cur = skills.current_pose()
-        z = max(float(cur.pos[2]), self.layout.table_top + mp["safe_height"])
+        # Above the table by safe_height, and above the tallest neighbour by its clearance (a wine bottle
+        # stands higher than the safe height), within the arm's comfortable reach.
+        top = mon.top() + mp["clearance_above"] if mon is not None else -np.inf
+        z = max(float(cur.pos[2]), self.layout.table_top + mp["safe_height"],
+                min(top, self.layout.table_top + mp["max_height"]))
         if mon is not None:
             mon.enabled = False
         try:

@@ -32,7 +32,7 @@ def scene(engine):
 def shove(p, plan, at_step: int):
     from affordkb.sim.disturb import push_into_path
 
-    push = push_into_path(p.env, OBJ, plan.best.pose, at_step=at_step, standoff=0.1)
+    push = push_into_path(p.env, OBJ, plan.best.pose, at_step=at_step, standoff=p.env.params.control.pregrasp_standoff)
     assert push is not None
     return push
 
@@ -44,18 +44,23 @@ def fresh(scene):
     return p, plan
 
 
-def hand_at_close(p, record: dict):
-    """A step callback that notes the grip site when the fingers start to close."""
-    def cb(skills, skill):
-        if skill == "close" and "close" not in record:
-            record["close"] = skills.current_pose().pos.copy()
+def watch_pick(p, m, plan) -> None:
+    c = p.env.params.control
+    m.set_pick(plan.best.pose, c.pregrasp_standoff, c.lift_height, plan.best.width)
+
+
+def hand_at(record: dict, skill: str = "close"):
+    """A step callback that notes the grip site at the first step of a skill (the fingers' close)."""
+    def cb(skills, name):
+        if name == skill and skill not in record:
+            record[skill] = skills.current_pose().pos.copy()
     return cb
 
 
 def test_no_trigger_without_a_push_and_few_writes(scene):
     p, plan = fresh(scene)
     seen: dict = {}
-    r = p.execute(plan, callback=hand_at_close(p, seen))
+    r = p.execute(plan, callback=hand_at(seen))
     assert r.success, r.log
     assert r.triggers == [] and r.replans == 0 and r.attempts == 1
     m = p.monitors[0]
@@ -97,7 +102,7 @@ def test_kb_gets_only_changed_risk_edges(scene):
 
     p, plan = fresh(scene)
     m = ExecutionMonitor(p, OBJ)
-    m.set_pick(plan.best.pose, 0.1, 0.3, plan.best.width)
+    watch_pick(p, m, plan)
     sk = Skills(p.env)
     before = p.store.triples(p.scene)
     assert m(sk, "pregrasp") is False
@@ -129,7 +134,7 @@ def test_pose_noise_moves_the_perceived_risk(scene):
     risks = {}
     for label, noise in (("clean", None), ("noisy", PoseNoise(0.01, 2.0, seed=1))):
         m = ExecutionMonitor(p, OBJ, noise=noise)
-        m.set_pick(plan.best.pose, 0.1, 0.3, plan.best.width)
+        watch_pick(p, m, plan)
         xs = []
         for _ in range(20):
             m(sk, "pregrasp")
@@ -144,10 +149,14 @@ def test_arm_error_shifts_the_grasp(scene):
 
     p, plan = fresh(scene)
     seen: dict = {}
-    err = ArmError(0.015, direction=(0.0, 1.0, 0.0))
-    r = p.execute(plan, attempts=1, monitor=False, callback=hand_at_close(p, seen), disturbances=[err])
-    off = seen["close"] - plan.best.pose[:3, 3]
-    assert np.linalg.norm(off[:2] - [0.0, 0.015]) < 0.006, (off, r.log)
+    err = ArmError(0.015, seed=2)
+    r = p.execute(plan, attempts=1, monitor=False, callback=hand_at(seen, "approach"), disturbances=[err])
+    # The first approach step starts at the pre-grasp, where nothing touches the hand yet: the arm
+    # stands where the error sent it, not where the plan put the pre-grasp.
+    pre = plan.best.pose[:3, 3] - p.env.params.control.pregrasp_standoff * plan.best.pose[:3, 2]
+    off = seen["approach"] - pre
+    assert np.linalg.norm(off - err.offset) < 0.006, (off, err.offset, r.log)
+    assert np.linalg.norm(off) > 0.009  # beyond the 6 mm the pose tolerance allows without an error
     assert r.triggers == [] and p.monitors == []
 
 
@@ -205,7 +214,7 @@ def test_push_into_path_finds_a_shove_the_monitor_sees(scene):
     push = shove(p, plan, at_step=0)
     assert push.neighbour != OBJ and 0 < np.linalg.norm(push.offset) <= 0.12
     m = ExecutionMonitor(p, OBJ)
-    m.set_pick(plan.best.pose, 0.1, 0.3, plan.best.width)
+    watch_pick(p, m, plan)
     sk = Skills(p.env)
     m(sk, "approach")
     assert not any(e.trajectory for e in m.last_edges)  # the planned path is clear ...

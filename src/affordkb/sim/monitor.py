@@ -155,7 +155,7 @@ class ExecutionMonitor:
         self.last_edges: list[RiskEdge] = []
         self._phase = 0
         self._prev_hand: np.ndarray | None = None
-        self._segments: dict[tuple[int, int], tuple[list[np.ndarray], list]] = {}
+        self._segments: dict[tuple[int, int, bool], tuple[list[np.ndarray], list]] = {}
         self._closed: float | None = None
         graph = pipeline.graph
         perceived = {o.name for o in graph.objects} if graph is not None else set(self.env.objects)
@@ -241,6 +241,10 @@ class ExecutionMonitor:
         self.triggered = True
         return True
 
+    def top(self) -> float:
+        """The highest point of any neighbour where it is now (world z, m)."""
+        return max((self._track(n).hi[2] for n in self.neighbours), default=-np.inf)
+
     @property
     def kb_ms_per_step(self) -> float:
         return 1e3 * self.kb_seconds / max(1, self.checked)
@@ -312,9 +316,12 @@ class ExecutionMonitor:
             names = [n for n, _ in self.waypoints]
             if skill in names and names.index(skill) >= self._phase:
                 self._phase = names.index(skill)
-            elif skill not in names and self._phase == 0:
-                pass  # reconfigure, before the pre-grasp: all of the path is ahead
-            return [hand] + [p for _n, p in self.waypoints[self._phase:]]
+            ahead = [p for _n, p in self.waypoints[self._phase:]]
+            if self._phase == 0:
+                # On the way to the pre-grasp (from above, or in joint space when the arm reconfigures) the
+                # hand's path is not the planner's: the planned approach and lift are what it checked.
+                return ahead
+            return [hand] + ahead
         prev, self._prev_hand = self._prev_hand, hand
         if prev is None:
             return [hand]
@@ -323,7 +330,7 @@ class ExecutionMonitor:
         ahead[:3, 3] += (hand[:3, 3] - prev[:3, 3]) * steps
         return [hand, ahead]
 
-    def _sweep(self, path: list[np.ndarray], closed_from: int, held: bool) -> Body | None:
+    def _sweep(self, path: list[np.ndarray], closed_from: int, held: bool, live: bool = True) -> Body | None:
         """The hand swept along the path, open, and closed from segment `closed_from` on (the lift); a held
         object is swept with it (translated with the hand). One convex hull per piece and segment."""
         verts: list[np.ndarray] = []
@@ -339,14 +346,15 @@ class ExecutionMonitor:
             gap = self.hand.usable_opening if i < closed_from or self._closed is None else self._closed
             if np.linalg.norm(a[:3, 3] - b[:3, 3]) < self.p["still_m"]:
                 continue
-            key = (i, len(path))
-            # Segments between planned waypoints do not change; only the first (from the hand) does.
-            if i > 0 and key in self._segments:
+            key = (i, len(path), live)
+            # Segments between planned waypoints do not change; only one from the hand (live) does.
+            fixed = i > 0 or not live
+            if fixed and key in self._segments:
                 seg_v, seg_h = self._segments[key]
             else:
                 seg_v = [np.vstack([ca, cb]) for ca, cb in zip(self._hand_pieces(a, gap), self._hand_pieces(b, gap))]
                 seg_h = [self._swept(v) for v in seg_v]
-                if i > 0:
+                if fixed:
                     self._segments[key] = (seg_v, seg_h)
             verts += seg_v
             hulls += seg_h
@@ -369,7 +377,8 @@ class ExecutionMonitor:
         path = self._path(hand, skill)
         # The last segment of a planned pick is the lift, made with the fingers closed on the object.
         closed_from = len(path) - 2 if self.waypoints else len(path)
-        sweep = self._sweep(path, closed_from, held)
+        live = path[0] is hand  # the first segment starts where the hand is now: it changes every step
+        sweep = self._sweep(path, closed_from, held, live)
         return risk_edges(bodies, source=self.obj, path=sweep, exclude=self.exclude).edges
 
     # -- knowledge base ---------------------------------------------------------------------------------
