@@ -21,6 +21,7 @@ Used as a Skills step callback: ``Skills(env, callback=monitor)``; no monitor = 
 from __future__ import annotations
 
 import json
+import logging
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -38,6 +39,7 @@ from affordkb.perception.risk import Body, RiskEdge, body, convex, risk_edges
 from affordkb.sim import measure
 from affordkb.sim.params import PARAMS_FILE
 
+log = logging.getLogger(__name__)
 GRIPPER = AKB.gripper0  # the agent perception names when it writes akb:holds
 # The pick's skills in order, each with the hand pose it ends at (see Skills.pick).
 PICK_SKILLS = ("pregrasp", "approach", "close", "lift")
@@ -238,6 +240,7 @@ class ExecutionMonitor:
         text = (f"max risk {risk:.2f} on {self.obj} towards {target} exceeds {which} {threshold:.2f} "
                 f"({'held' if held else 'hand approaching'}, {skill}, step {skills.steps})")
         self.triggers.append(Trigger(skills.steps, skill, self.obj, target, risk, threshold, text, held))
+        log.info("replan trigger: %s", text)
         self.triggered = True
         return True
 
