@@ -139,8 +139,9 @@ class Pipeline:
                 the safe height, the scene is perceived again and planned again (GraspPlanner, same task and
                 method) from where things are now, and the pick continues with the new plan's best grasp
                 (at most `max_replans` times per attempt; one more trigger fails the attempt).
-            prepare: `prepare(skills) -> Outcome`, run before each attempt's pick (after the reset, for
-                attempts after the first), e.g. opening a door; a failed prepare fails the attempt.
+            prepare: `prepare(skills) -> Outcome`, run after each reset, before that attempt's pick (not
+                before the first attempt: the caller has prepared the scene it planned in), e.g. opening
+                a door; a failed prepare fails the attempt.
             disturbances: sim.disturb objects: step callbacks (Push, re-armed at each attempt; its step
                 counts from the attempt's start), PoseNoise (on the monitor's poses), ArmError (on the
                 commanded grasp).
@@ -167,7 +168,7 @@ class Pipeline:
             if mon is not None:
                 self.monitors.append(mon)
             skills = self.skills = Skills(self.env, callback=compose(callback, *steps_cb, mon))
-            if prepare is not None:
+            if prepare is not None and i > 1:
                 if mon is not None:
                     mon.enabled = False  # the preparation is not the pick: it has no planned path to watch
                 out = prepare(skills)

@@ -7,6 +7,8 @@ follow whatever grasp the planner prefers.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -224,7 +226,7 @@ def test_push_into_path_finds_a_shove_the_monitor_sees(scene):
     assert hit.trajectory  # ... until the shove puts the neighbour in it
 
 
-def test_a_failed_preparation_fails_the_attempt_before_any_pick(scene):
+def test_preparation_runs_after_each_reset_and_its_failure_fails_the_attempt(scene):
     from affordkb.sim.skills import Outcome, Reason
 
     p, plan = fresh(scene)
@@ -234,7 +236,11 @@ def test_a_failed_preparation_fails_the_attempt_before_any_pick(scene):
         calls.append(skills.steps)
         return Outcome("open_door", Reason.NOT_MOVED)
 
-    r = p.execute(plan, attempts=1, prepare=prepare)
-    assert calls == [0] and not r.success and r.steps == 0
+    # The first attempt fails on purpose (an unreachable grasp): the second resets, prepares, and stops.
+    bad = dataclasses.replace(plan.best, pose=plan.best.pose.copy())
+    bad.pose[:3, 3] += (0.0, 0.0, -0.2)  # 20 cm into the table
+    two = dataclasses.replace(plan, ranked=[bad, plan.best])
+    r = p.execute(two, attempts=2, prepare=prepare, monitor=False)
+    assert calls == [0] and not r.success
     assert r.reason == "preparation failed: the joint did not reach its target"
-    assert r.log == ["attempt 1: preparation open_door failed: the joint did not reach its target"]
+    assert r.log[-1] == "attempt 2: preparation open_door failed: the joint did not reach its target"
