@@ -271,6 +271,7 @@ class Pipeline:
         neighbour (at most `max_height` above the table; the monitor paused); from a side approach, back
         along the approach first."""
         from affordkb.sim.monitor import monitor_params
+        from affordkb.sim.skills import OPEN
 
         mp = monitor_params()
         cur = skills.current_pose()
@@ -282,6 +283,8 @@ class Pipeline:
         if mon is not None:
             mon.enabled = False
         try:
+            if not held:
+                skills.grip = OPEN  # stopped mid-close: rise with the fingers open, not closing on what they meet
             if not held and skills._cmd.approach[2] > -mp["vertical_approach"]:
                 # A side approach: back out along it first, so that rising does not drag the open hand
                 # along the object's side.
