@@ -55,7 +55,7 @@ def test_tasks_state_what_the_knowledge_must_do():
     assert got["precision_grasp_small_parts"][2] == {"box_1": "small"}
     assert got["pick_from_clutter"][3] == {"mug_1": (6, 8)}
     mw = load_task("put_mug_in_microwave")
-    assert mw.task == "PlaceInTask" and "close" in {a.predicate for a in mw.init}  # the door starts closed
+    assert mw.task == "InsertTask" and "close" in {a.predicate for a in mw.init}  # the door starts closed
     multi = load_task("multi_object_reasoning")
     assert len({a.args[0] for a in goal_atoms(multi.goal)}) == 2
 

@@ -73,6 +73,8 @@ class ControlParams:
     lift_height: float = 0.30
     retreat_distance: float = 0.10
     place_clearance: float = 0.01
+    insert_standoff: float = 0.08
+    insert_height: float = 0.02
 
 
 @dataclass(frozen=True)

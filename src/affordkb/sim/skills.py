@@ -289,8 +289,14 @@ class Skills:
         return self._carry(target, obj, "transport")
 
     def place(self, target: Pose, obj: str | None = None, above: float = 0.05) -> Outcome:
-        """Carries to ``above`` over the target gripper pose, lowers onto it, and lets go."""
-        out = self._carry(target.shifted((0, 0, above)), obj, "place")
+        """Carries over the target gripper pose at the current height, down to ``above`` it, lowers onto it
+        and lets go. Going over first and then down keeps the object off the rims and walls a straight
+        diagonal path would cut through."""
+        over = target.shifted((0, 0, max(above, float(self.current_pose().pos[2] - target.pos[2]))))
+        out = self._carry(over, obj, "place")
+        if out.ok:
+            down1 = self._carry(target.shifted((0, 0, above)), obj, "place", speed=0.4)
+            out = Outcome("place", down1.reason, out.steps + down1.steps, down1.detail)
         if not out.ok:
             return out
         down = self.move_to(target, skill="place", speed=0.3, pos_tol=0.015, hold_steps=10)
@@ -331,6 +337,42 @@ class Skills:
         t = self.env.body_pose_matrix(host, reg.body)
         floor = np.array([(reg.lo[0] + reg.hi[0]) / 2, (reg.lo[1] + reg.hi[1]) / 2, reg.lo[2]])
         return self.place_object(obj, t[:3, :3] @ floor + t[:3, 3], clearance=clearance)
+
+    def insert(self, obj: str, host: str, region: str | None = None, clearance: float | None = None) -> Outcome:
+        """Slides the held object into a closed region (a microwave's inside) through its open front.
+
+        A region under a shell cannot be entered from above: the hand and wrist would hit the roof. The
+        object is carried at its current height to above a point ``insert_standoff`` in front of the
+        opening (the host's -x face, toward the robot), lowered there to ``insert_height`` over the
+        region's floor, pushed in horizontally, set down and let go; the hand backs out the way it came.
+        With a hinged door the way in is on the side away from the hinge, where the open door is not.
+        """
+        model = self.env.objects[host].model
+        if not model.regions:
+            raise ValueError(f"{host} ({model.category}) has no region to put things in")
+        reg = model.region(region) if region else model.regions[0]
+        c = self.p.place_clearance if clearance is None else clearance
+        t = self.env.body_pose_matrix(host, reg.body)
+        centre = np.array([(reg.lo[0] + reg.hi[0]) / 2, (reg.lo[1] + reg.hi[1]) / 2, reg.lo[2]])
+        # An open door stands out in front of the hinge side of the opening: go in on the other side.
+        hinge = next((b for b in model.bodies if b.joint is not None and b.joint.kind == "hinge"), None)
+        if hinge is not None and abs(hinge.pos[1]) > 1e-6:
+            centre[1] -= np.sign(hinge.pos[1]) * (reg.hi[1] - reg.lo[1]) / 4
+        floor = t[:3, :3] @ centre + t[:3, 3]
+        inside = self.hand_for_object(obj, floor + [0.0, 0.0, c + self.p.insert_height])
+        out_dir = -t[:3, 0]  # out of the opening
+        entry = inside.shifted(out_dir * (centre[0] - reg.lo[0] + self.p.insert_standoff))
+        above = entry.shifted((0.0, 0.0, max(0.0, self.current_pose().pos[2] - entry.pos[2])))
+        steps0 = self.steps
+        for target, speed in ((above, 0.6), (entry, 0.4), (inside, 0.3)):
+            out = self._carry(target, obj, "insert", speed=speed)
+            if not out.ok:
+                return Outcome("insert", out.reason, self.steps - steps0, out.detail)
+        self.move_to(inside.shifted((0.0, 0.0, -self.p.insert_height)), skill="insert", speed=0.3, pos_tol=0.015,
+                     hold_steps=10)
+        rel = self.release()
+        self.move_to(Pose(entry.pos, self._cmd.rot), skill="insert", pos_tol=0.02)
+        return Outcome("insert", Reason.OK if rel.ok else rel.reason, self.steps - steps0, out.detail)
 
     def retreat(self, distance: float | None = None) -> Outcome:
         """Backs off along the approach axis."""
