@@ -46,10 +46,11 @@ def trial_seed(run_seed: int, task: str, trial: int) -> int:
 
 def plan_trials(tasks: Iterable[str], methods: Iterable[Method], trials: int, run_seed: int,
                 disturb: tuple[str, ...] = ()) -> list[Trial]:
-    """Every (task, trial, method) in an order that finishes whole tasks early (useful partial reports)."""
-    methods = list(methods)
+    """Every (trial, task, method), trial number first: a run stopped early still has as many trials of
+    every task and method, so its report compares like with like."""
+    methods, tasks = list(methods), list(tasks)
     return [Trial(t, m.name, i, trial_seed(run_seed, t, i), tuple(disturb))
-            for t in tasks for i in range(trials) for m in methods]
+            for i in range(trials) for t in tasks for m in methods]
 
 
 def row_key(row: dict) -> tuple:
