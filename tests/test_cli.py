@@ -16,7 +16,8 @@ def run(*args, env, input=None):
                           env=env, input=input, timeout=180, cwd=ROOT)
 
 
-@pytest.mark.parametrize("command", ["demo", "load", "query", "repl", "export", "scene", "plan"])
+@pytest.mark.parametrize("command", ["demo", "load", "query", "repl", "export", "scene", "plan", "serve", "run",
+                                     "bench"])
 def test_help_shows_an_example(command, cli_env):
     r = run(command, "--help", env=cli_env)
     assert r.returncode == 0 and "example:" in r.stdout and f"affordkb {command}" in r.stdout
@@ -91,3 +92,21 @@ def test_demo_main_job(cli_env, tmp_path):
         {f.name for f in run_dir.iterdir()}
     back = run("query", "--scene", str(run_dir / "scene.ttl"), "grasp_part(pouring, mug0, P)", env=cli_env)
     assert "akb:mug0_handle" in back.stdout
+
+
+def test_run_lists_tasks_and_methods_and_names_what_is_wrong(cli_env):
+    r = run("run", "--list", env=cli_env)
+    assert r.returncode == 0, r.stderr
+    assert "put_mug_in_microwave" in r.stdout and "full-no-monitor" in r.stdout
+    assert r.stdout.count("(reasoning)") == 9
+    r = run("run", "no_such_task", env=cli_env)
+    assert r.returncode == 2 and "no suite task 'no_such_task'; tasks: put_mug_in_microwave" in r.stderr
+    r = run("run", "suite", "--method", "magic", env=cli_env)
+    assert r.returncode == 2 and "unknown method 'magic'" in r.stderr
+    r = run("run", "suite", "--disturb", "wind", env=cli_env)
+    assert r.returncode == 2 and "unknown disturbance 'wind'" in r.stderr
+
+
+def test_bench_lists_the_benchmarks(cli_env):
+    r = run("bench", env=cli_env)
+    assert r.returncode == 0 and "bench/task_runs.py" in r.stdout and "bench/http_service.py" in r.stdout

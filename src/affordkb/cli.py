@@ -365,6 +365,30 @@ def cmd_serve(args) -> int:
     return 0
 
 
+BENCHMARKS = {
+    "kb": ("kb_ingest", "bulk load and control-step latency of the store, the mirror and replan_needed/2"),
+    "scene-graph": ("scene_graph", "scene-graph build time and the risk update of the gripped object"),
+    "grasp": ("grasp", "sampling, scoring and collision-check rates; one plan in clutter"),
+    "sim": ("sim_speed", "skills layer against robosuite's env.step; MuJoCo steps and render rates"),
+    "tasks": ("task_runs", "episodes per minute and where an episode's time goes (KB, physics, render...)"),
+    "http": ("http_service", "latency and throughput of /query and /plan at 1, 8, 32 clients; memory"),
+}
+
+
+def cmd_bench(args) -> int:
+    import subprocess
+
+    if args.name is None:
+        for name, (script, what) in BENCHMARKS.items():
+            print(f"  {name:12s} bench/{script}.py: {what}")
+        return 0
+    script = paths.root() / "bench" / f"{BENCHMARKS[args.name][0]}.py"
+    if not script.is_file():
+        raise CLIError(f"{script} is not here: the benchmarks live in the source checkout's bench/ folder")
+    # -P: the script's folder must not come first on sys.path (a script there could shadow a module).
+    return subprocess.call([sys.executable, "-P", str(script), *args.args])
+
+
 # ---------------------------------------------------------------------- parser
 EPILOG = """examples:
   affordkb load examples/kitchen.ttl
@@ -478,6 +502,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--store", metavar="DIR", help="the on-disk store holding the scenes")
     sp.add_argument("--format", default="turtle", choices=["turtle", "nt", "json-ld"], help="default turtle")
     sp.add_argument("--out", metavar="FILE", help="write here instead of standard output")
+    sp = add("bench", "run one of the benchmarks in bench/ (each prints its figures and the command)", cmd_bench,
+             "affordkb bench kb --triples 100000 --steps 1000")
+    sp.add_argument("name", nargs="?", choices=list(BENCHMARKS), help="which benchmark; none: list them")
+    sp.add_argument("args", nargs=argparse.REMAINDER, help="arguments for the benchmark script (see its --help)")
+
     from affordkb.tasks.command import add_parser as add_run_parser
 
     add_run_parser(sub)

@@ -11,7 +11,7 @@ from pathlib import Path
 HELP = "run suite tasks for several methods, in parallel and resumable, and write the paper's tables"
 
 EPILOG = """\
-examples:
+example:
   affordkb run suite --trials 20 --method geometry,full --workers 2 --out runs/table4
   affordkb run pick_from_clutter --trials 20 --method geometry,collision,com,full --out runs/table3
   affordkb run cut_avoid_blade_grasp use_tool_functional_grasp --trials 5 --ablate rules --out runs/ablation
@@ -66,13 +66,13 @@ def _list() -> int:
 
 
 def cmd_run(args) -> int:
-    from affordkb.cli import CLIError
-
     try:
         return _run(args)
     except (ValueError, KeyError) as e:
-        # KeyError's text is the repr of its message: show the message itself.
-        raise CLIError(e.args[0] if e.args else str(e)) from None
+        # The CLI prints LookupErrors as user errors (exit status 2). Not CLIError: under `python -m
+        # affordkb.cli` that class is __main__'s, another than the one an import here would get.
+        # KeyError's text is the repr of its message: pass the message itself.
+        raise LookupError(e.args[0] if e.args else str(e)) from None
 
 
 def _run(args) -> int:

@@ -70,6 +70,7 @@ class TrialLog:
     triggers: list[str] = field(default_factory=list)
     reasons: list[str] = field(default_factory=list)
     lines: list[str] = field(default_factory=list)  # what happened, in order: for a user reading one trial
+    watch: object = None  # the trial's sim.measure.DisplacementMonitor
     kb_seconds: float = 0.0
     steps: int = 0
     phase: dict[str, float] = field(default_factory=lambda: {"perceive": 0.0, "plan": 0.0, "execute": 0.0})
@@ -107,7 +108,7 @@ def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
     log = TrialLog()
     try:
         pipe.reset()
-        watch = measure.DisplacementMonitor(pipe.env, exclude=tuple(_moved_objects(spec, ts)))
+        watch = log.watch = measure.DisplacementMonitor(pipe.env, exclude=tuple(_moved_objects(spec, ts)))
         _episode(pipe, spec, ts, method, trial, log)
         status = goal_atoms_status(pipe.env, spec, ts.names)
         displaced = watch.displaced()
@@ -149,7 +150,7 @@ def _episode(pipe, spec, ts, method: Method, trial: Trial, log: TrialLog) -> Non
     prepare = _opener(fixtures) if fixtures else None
     task_name = spec.task
     for i, p in enumerate(placements):
-        disturb = make_disturbances(trial.disturb, pipe.env, p.obj, trial.seed + i)
+        disturb = (trial.disturb, trial.seed + i)
         if not _move(pipe, p, task_name, method, log, prepare if i == 0 else None, first=i == 0,
                      disturbances=disturb, constraint=_part_constraint(spec, ts, p.obj)):
             return
@@ -182,6 +183,9 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     log.lines.append(f"{p.obj}: {method.planner} plan for {task_name}: {len(plan.ranked)} acceptable grasps"
                      + (f", best on the {plan.ranked[0].part}" if plan.ranked else "")
                      + (" (rejected: " + ", ".join(f"{n} {w}" for w, n in why) + ")" if why else ""))
+    names, seed = disturbances
+    disturbances = make_disturbances(names, pipe.env, p.obj, seed, plan.ranked[0].pose if plan.ranked else None)
+    disturbances = [_Rebased(d, log.watch) if hasattr(d, "neighbour") else d for d in disturbances]
     # One force-limited grip from the close to the release: the position servo squeezes a thin wall or
     # handle far less than a body, and switching servos while holding lets the object slip.
     with force_limited_grip(pipe.env, param("grip_force")):
@@ -260,16 +264,38 @@ def _perceive(pipe, obj: str, log: TrialLog) -> None:
 # -- disturbances ------------------------------------------------------------------------------------------------
 DISTURBANCES = {
     "noise": "Gaussian noise on the poses the monitor perceives",
-    "push": "the target's nearest neighbour shoved toward it mid-pick",
+    "push": "a neighbour shoved into the open fingers' path to the planned grasp, mid-approach",
     "arm": "the arm's grasp pose off by a few millimetres in a random horizontal direction",
 }
 
 
-def make_disturbances(names, env, obj: str, seed: int) -> list:
-    """The disturbances a trial asked for, drawn from its seed (so every method gets the same ones)."""
+class _Rebased:
+    """A push whose own shove is not counted as a collision: the pushed object's displacement is measured
+    from where the push left it."""
+
+    def __init__(self, push, watch) -> None:
+        self.push, self.watch = push, watch
+
+    def __call__(self, skills, skill: str) -> bool:
+        before = self.push.fired_at
+        stop = self.push(skills, skill)
+        n = self.push.neighbour
+        if before is None and self.push.fired_at is not None and self.watch is not None and n in self.watch.start:
+            self.watch.start[n] = skills.env.object_pose(n)[0].copy()
+        return stop
+
+    def rearm(self) -> None:
+        self.push.rearm()
+
+
+def make_disturbances(names, env, obj: str, seed: int, grasp=None) -> list:
+    """The disturbances a trial asked for, drawn from its seed: every method gets the same noise, arm error
+    and push time. The push shoves the neighbour that can get there soonest into the open fingers' path
+    to the method's own planned grasp (sim.disturb.push_into_path), or, when none can, the nearest
+    neighbour toward the object."""
     import numpy as np
 
-    from affordkb.sim.disturb import ArmError, PoseNoise, Push
+    from affordkb.sim.disturb import ArmError, PoseNoise, Push, push_into_path
 
     d = PARAMS["disturb"]
     rng = np.random.default_rng(seed)
@@ -280,11 +306,18 @@ def make_disturbances(names, env, obj: str, seed: int) -> list:
         elif name == "arm":
             out.append(ArmError(d["arm_offset_m"], seed=seed))
         elif name == "push":
-            others = [n for n, o in env.objects.items() if o.model.movable and n != obj]
-            if others:
+            step = int(rng.integers(*d["push_step"]))
+            push = None
+            if grasp is not None:
+                push = push_into_path(env, obj, grasp, step, env.params.control.pregrasp_standoff)
+            if push is None:
+                others = [n for n, o in env.objects.items() if o.model.movable and n != obj]
+                if not others:
+                    continue
                 here = env.object_pose(obj)[0]
                 near = min(others, key=lambda n: float(np.linalg.norm(env.object_pose(n)[0][:2] - here[:2])))
-                out.append(Push.toward(env, near, here, d["push_distance_m"], int(rng.integers(*d["push_step"]))))
+                push = Push.toward(env, near, here, d["push_distance_m"], step)
+            out.append(push)
         else:
             raise ValueError(f"unknown disturbance {name!r}; disturbances: {', '.join(DISTURBANCES)}")
     return out
