@@ -438,41 +438,9 @@ def _placer(p: Placement):
             # Under a shell (a microwave) the object goes in through the front, not from above.
             if reg.closed:
                 return skills.insert(p.obj, p.host, p.region)
-            return skills.place_object(p.obj, free_spot(env, p.obj, p.host, reg))
+            return skills.put_in(p.obj, p.host, p.region)
         return skills.place_object(p.obj, _top_centre(env, p.host))
     return action
-
-
-def free_spot(env, obj: str, host: str, reg):
-    """Where in a container's region to set an object down: of a grid of spots where its footprint fits, the
-    one farthest from what else stands over the region (a basket's handle arching over the middle, objects
-    put in before). World position of the spot on the region's floor."""
-    import numpy as np
-
-    from affordkb.sim.objects.geometry import object_facts
-
-    t = env.body_pose_matrix(host, reg.body)
-    facts = object_facts(env.objects[obj].model)
-    half = (np.asarray(facts.bbox_hi[:2]) - np.asarray(facts.bbox_lo[:2])).max() / 2
-    lo, hi = np.asarray(reg.lo[:2], float), np.asarray(reg.hi[:2], float)
-    lo_fit, hi_fit = np.minimum(lo + half, (lo + hi) / 2), np.maximum(hi - half, (lo + hi) / 2)
-    gx, gy = np.meshgrid(np.linspace(lo_fit[0], hi_fit[0], 7), np.linspace(lo_fit[1], hi_fit[1], 7))
-    spots = np.column_stack([gx.ravel(), gy.ravel()])
-    inv = np.linalg.inv(t)
-    m, d = env.sim.model, env.sim.data
-    others = [n for n in env.objects if n not in (obj, host) and env.objects[n].model.movable]
-    points = [d.geom_xpos[m.geom_name2id(g)] for part in env.objects[host].model.parts if part.name != "body"
-              for g in env.objects[host].part_geoms(part.name)]
-    points += [env.object_pose(n)[0] for n in others]
-    local = [(inv[:3, :3] @ p + inv[:3, 3]) for p in points]
-    # Only what stands above the floor inside the region's outline matters.
-    near = [q[:2] for q in local if np.all(q[:2] >= lo - half) and np.all(q[:2] <= hi + half) and q[2] > reg.lo[2]]
-    if near:
-        clearance = np.min(np.linalg.norm(spots[:, None, :] - np.asarray(near)[None], axis=2), axis=1)
-        best = spots[int(np.argmax(clearance))]
-    else:
-        best = (lo + hi) / 2
-    return t[:3, :3] @ np.array([best[0], best[1], reg.lo[2]]) + t[:3, 3]
 
 
 def _table_z(env) -> float:
