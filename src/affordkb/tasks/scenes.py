@@ -242,8 +242,10 @@ class _Layout:
             if len(placed) >= want:
                 break
             placed += self.b.clutter(around=obj, count=want - len(placed))
-        if len(placed) < want:
-            raise SceneError(f"{self.spec.source}: only {len(placed)} of {want} distractors fit around {obj}")
+        # Fewer than drawn is still a scene the spec allows as long as it has at least lo.
+        if len(placed) < lo:
+            raise SceneError(f"{self.spec.source}: only {len(placed)} of {want} distractors fit around {obj} "
+                             f"(the spec asks for {lo} to {hi})")
 
     def _target(self) -> str:
         for n in self.spec.obj_of_interest:
