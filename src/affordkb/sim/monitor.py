@@ -160,9 +160,6 @@ class ExecutionMonitor:
         self._segments: dict[tuple[int, int, bool], tuple[list[np.ndarray], list]] = {}
         self._closed: float | None = None
         graph = pipeline.graph
-        perceived = {o.name for o in graph.objects} if graph is not None else set(self.env.objects)
-        # Only objects the scene graph knows can be edge targets (the shapes want a typed object).
-        self.neighbours = sorted(n for n in self.env.objects if n != obj and n in perceived)
         supports = {b for a, prop, b in (graph.relations if graph is not None else ())
                     if a == obj and prop in (AKB.on, AKB["in"], AKB.inside)}
         self.exclude = frozenset(supports | set(allow))
@@ -178,6 +175,11 @@ class ExecutionMonitor:
 
     def resync(self) -> None:
         """Take the KB's current risk edges and grip from the scene writer (after a perception write)."""
+        # Only objects the scene graph knows can be edge targets (the shapes want a typed object), and what
+        # it knows changes when the scene is perceived again (a pushed object may be hidden by the hand).
+        graph = self.pipeline.graph
+        perceived = {o.name for o in graph.objects} if graph is not None else set(self.env.objects)
+        self.neighbours = sorted(n for n in self.env.objects if n != self.obj and n in perceived)
         # From the store, not the scene writer: an earlier monitor (the pick's, before the carry's) wrote too.
         p = self.pipeline
         cur = p.store.triples(p.scene) if p.store.has_scene(p.scene) else set()
