@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from affordkb.tasks.methods import METHODS
-from affordkb.tasks.metrics import Summary, overall, summarize
+from affordkb.tasks.metrics import Summary, overall, summarize, summarize_group
 
 # The paper's Table III (cluttered manipulation): success, collision, stability (%).
 PAPER_TABLE_III = {
@@ -98,6 +98,35 @@ def method_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+ABLATED = ("full", "full-no-monitor", "full-no-com", "full-no-rules")
+
+
+def ablation_table(rows: list[dict]) -> str | None:
+    """The full method against its ablations on the same tasks and trials (those the ablations ran)."""
+    keys = {(r["task"], r["trial"], r["seed"], tuple(r.get("disturb", ()))) for r in rows
+            if r["method"] in ABLATED[1:]}
+    if not keys:
+        return None
+    same = [r for r in rows if (r["task"], r["trial"], r["seed"], tuple(r.get("disturb", ()))) in keys]
+    tasks = sorted({k[0] for k in keys})
+    lines = [f"Ablations: the full method with one part switched off, on the same {len(keys)} trials of "
+             f"{', '.join(tasks)}", "",
+             "| Method | Task | n | Success % | Part held right % | Collision % | Stability % | Grip force N | "
+             "Replans/trial |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for m in ABLATED:
+        for task in [*tasks, "all"]:
+            mine = [r for r in same if r["method"] == m and (task == "all" or r["task"] == task)]
+            if not mine:
+                continue
+            x = summarize_group(task, m, mine)
+            part = 100.0 * sum(bool(r.get("part_ok", True)) for r in mine) / len(mine)
+            label = f"**{task}**" if task == "all" else task
+            lines.append(f"| {METHODS[m].title} | {label} | {x.n} | {_f(x.success)} | {_f(part)} | "
+                         f"{_f(x.collision)} | {_f(x.stability)} | {_f(x.grip_force, 1)} | {x.replans:.2f} |")
+    return "\n".join(lines)
+
+
 def per_task_table(rows: list[dict]) -> str:
     """Every (task, method) with the reasons its trials failed: where to look next."""
     lines = ["| Task | Method | n | Success % | Pick % | Place % | Collision % | Stability % | Failures |",
@@ -117,7 +146,7 @@ def markdown(rows: list[dict], command: str = "") -> str:
     parts = ["# affordkb task run", "", _conditions(rows)]
     if command:
         parts += ["", f"Made by `{command}`."]
-    for table in (table_iii(rows), table_iv(rows)):
+    for table in (table_iii(rows), table_iv(rows), ablation_table(rows)):
         if table:
             parts += ["", table]
     parts += ["", "## Every method over every task", "", method_table(rows),
