@@ -103,8 +103,13 @@ def _run(args) -> int:
               f"{before} already in {out / runner.RESULTS}, {args.workers} workers", file=sys.stderr)
         t0 = time.perf_counter()
         rows = runner.run(trials, out, workers=args.workers, progress=not args.quiet)
-        print(f"affordkb run: {len(trials) - before} trials in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
-    files = report.write_report(rows, out, command)
+        took = time.perf_counter() - t0
+        print(f"affordkb run: {len(trials) - before} trials in {took:.0f} s", file=sys.stderr)
+        with open(out / "commands.txt", "a", encoding="utf-8") as f:  # what made the rows, for the report
+            f.write(f"{command}  # {len(trials) - before} new trials in {took / 60:.1f} min\n")
+        rows = runner.load_results(out)  # every run into OUT: the report covers them all
+    history = (out / "commands.txt").read_text().splitlines() if (out / "commands.txt").exists() else []
+    files = report.write_report(rows, out, "\n".join(history) or command)
     print(report.markdown(rows, command))
     print("wrote " + ", ".join(str(f) for f in files), file=sys.stderr)
     return 0

@@ -145,7 +145,7 @@ def per_task_table(rows: list[dict]) -> str:
 def markdown(rows: list[dict], command: str = "") -> str:
     parts = ["# affordkb task run", "", _conditions(rows)]
     if command:
-        parts += ["", f"Made by `{command}`."]
+        parts += ["", "Made by:", "", "```", command, "```"]
     for table in (table_iii(rows), table_iv(rows), ablation_table(rows)):
         if table:
             parts += ["", table]
