@@ -412,7 +412,7 @@ def _set_fixture(pipe, atom, ts, log: TrialLog) -> None:
     from affordkb.sim import measure
     from affordkb.sim.skills import Skills
 
-    fixture = ts.names[atom.args[0]]
+    fixture = ts.resolve(atom.args[0])[0]  # LIBERO also writes (Open <fixture>_<region>)
     kind = _joint_kind(ts, fixture)
     want_open = atom.predicate == "open"
     if (measure.is_open if want_open else measure.is_closed)(pipe.env, fixture):
