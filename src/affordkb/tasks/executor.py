@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import time
 import traceback
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -150,17 +151,17 @@ def _episode(pipe, spec, ts, method: Method, trial: Trial, log: TrialLog) -> Non
     prepare = _opener(fixtures) if fixtures else None
     task_name = spec.task
     for i, p in enumerate(placements):
-        disturb = (trial.disturb, trial.seed + i)
         if not _move(pipe, p, task_name, method, log, prepare if i == 0 else None, first=i == 0,
-                     disturbances=disturb, constraint=_part_constraint(spec, ts, p.obj)):
+                     disturb=(trial.disturb, trial.seed + i), constraint=_part_constraint(spec, ts, p.obj)):
             return
     for atom in _fixture_atoms(spec):
         _set_fixture(pipe, atom, ts, log)
 
 
 def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, prepare, first: bool,
-          disturbances, constraint: str | None) -> bool:
-    """Perceive, plan, pick and carry one object to its goal place; False when the trial cannot go on."""
+          disturb: tuple, constraint: str | None) -> bool:
+    """Perceive, plan, pick and carry one object to its goal place; False when the trial cannot go on.
+    `disturb` is (disturbance names, seed): the disturbances are made once the plan is known."""
     from affordkb.kb.params import param
     from affordkb.sim.gripper import force_limited_grip
     from affordkb.sim.skills import Skills
@@ -177,13 +178,11 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     t = time.perf_counter()
     plan, _, _ = pipe.plan(task_name, p.obj, method.planner)
     log.phase["plan"] += time.perf_counter() - t
-    from collections import Counter
-
     why = Counter(plan.reasons.values()).most_common(3)
     log.lines.append(f"{p.obj}: {method.planner} plan for {task_name}: {len(plan.ranked)} acceptable grasps"
                      + (f", best on the {plan.ranked[0].part}" if plan.ranked else "")
                      + (" (rejected: " + ", ".join(f"{n} {w}" for w, n in why) + ")" if why else ""))
-    names, seed = disturbances
+    names, seed = disturb
     disturbances = make_disturbances(names, pipe.env, p.obj, seed, plan.ranked[0].pose if plan.ranked else None)
     disturbances = [_Rebased(d, log.watch) if hasattr(d, "neighbour") else d for d in disturbances]
     # One force-limited grip from the close to the release: the position servo squeezes a thin wall or
@@ -355,8 +354,7 @@ def _fixture_atoms(spec) -> list:
 
 def _moved_objects(spec, ts) -> list[str]:
     """Sim names of the objects the task moves: their displacement is the task, not a collision."""
-    return [ts.names[a.args[0]] for a in _positive_atoms(spec.goal)
-            if a.predicate in ("on", "in") and a.args[0] in spec.objects]
+    return [p.obj for p in goal_placements(spec, ts)]
 
 
 def _part_constraint(spec, ts, obj: str) -> str | None:
@@ -377,9 +375,14 @@ def _fixtures_to_open(spec, ts) -> list[str]:
     return hosts
 
 
+def _joint(model):
+    """The joint of a fixture's moving body (door hinge, drawer slide), or None."""
+    return next((b.joint for b in model.bodies if b.joint is not None), None)
+
+
 def _joint_kind(ts, host: str) -> str | None:
-    model = ts.layout.model(host)
-    return next((b.joint.kind for b in model.bodies if b.joint is not None), None)
+    joint = _joint(ts.layout.model(host))
+    return joint.kind if joint is not None else None
 
 
 def _opener(fixtures: list[str]):
@@ -392,14 +395,13 @@ def _opener(fixtures: list[str]):
         for f in fixtures:
             if measure.is_open(skills.env, f):
                 continue  # opened before the first attempt (and the scene has not been reset since)
-            kind = next(b.joint.kind for b in skills.env.objects[f].model.bodies if b.joint is not None)
-            if kind == "hinge":
+            joint = _joint(skills.env.objects[f].model)
+            if joint.kind == "hinge":
                 # Wide: a door opened less stands across the space in front of the opening.
                 out = skills.open_door(f, PARAMS["door_open_angle"])
             else:
                 # All the way (the joint's range, less a margin): what lies at the back of the drawer must come
                 # out from under the cabinet's top to be seen and grasped from above.
-                joint = next(b.joint for b in skills.env.objects[f].model.bodies if b.joint is not None)
                 out = skills.open_drawer(f, PARAMS["drawer_open_fraction"] * max(abs(r) for r in joint.range))
             if not out.ok:
                 return out
@@ -431,7 +433,7 @@ def _placer(p: Placement):
     def action(skills):
         env = skills.env
         if p.host == "table":
-            return skills.place_object(p.obj, (*p.xy, _table_z(env)))
+            return skills.place_object(p.obj, (*p.xy, env.layout.table_top))
         if p.relation == "in":
             model = env.objects[p.host].model
             reg = model.region(p.region) if p.region else model.regions[0]
@@ -441,14 +443,6 @@ def _placer(p: Placement):
             return skills.put_in(p.obj, p.host, p.region)
         return skills.place_object(p.obj, _top_centre(env, p.host))
     return action
-
-
-def _table_z(env) -> float:
-    from affordkb.sim.measure import table_geoms
-
-    gid = table_geoms(env)[0]
-    m, d = env.sim.model, env.sim.data
-    return float(d.geom_xpos[gid][2] + m.geom_size[gid][2])
 
 
 def _top_centre(env, host: str):
