@@ -98,11 +98,12 @@ def _run(args) -> int:
         disturb = tuple(d.strip() for d in args.disturb.split(",") if d.strip())
         _check_disturb(disturb)
         trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb)
-        before = len([t for t in trials if t.key in {runner.row_key(r) for r in runner.load_results(out)}])
+        recorded = {runner.row_key(r) for r in runner.load_results(out)}
+        before = sum(t.key in recorded for t in trials)
         print(f"affordkb run: {len(trials)} trials ({len(tasks)} tasks x {len(methods)} methods x {args.trials}), "
               f"{before} already in {out / runner.RESULTS}, {args.workers} workers", file=sys.stderr)
         t0 = time.perf_counter()
-        rows = runner.run(trials, out, workers=args.workers, progress=not args.quiet)
+        runner.run(trials, out, workers=args.workers, progress=not args.quiet)
         took = time.perf_counter() - t0
         print(f"affordkb run: {len(trials) - before} trials in {took:.0f} s", file=sys.stderr)
         with open(out / "commands.txt", "a", encoding="utf-8") as f:  # what made the rows, for the report

@@ -13,7 +13,7 @@ import multiprocessing
 import os
 import sys
 import zlib
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -139,8 +139,7 @@ def run_trial_in_worker(trial: Trial) -> dict:
 
 
 # -- the run ------------------------------------------------------------------------------------------------------
-def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
-        on_row: Callable[[dict], None] | None = None) -> list[dict]:
+def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True) -> list[dict]:
     """Runs the trials not yet in OUT and returns every row for them (old and new)."""
     done = {row_key(r): r for r in load_results(out)}
     todo = [t for t in trials if t.key not in done]
@@ -150,16 +149,16 @@ def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
         if workers <= 1:
             _init_worker()
             for t in todo:
-                _record(run_trial_in_worker(t), done, log, bar, on_row)
+                _record(run_trial_in_worker(t), done, log, bar)
         else:
-            _run_pool(todo, workers, done, log, bar, on_row)
+            _run_pool(todo, workers, done, log, bar)
     finally:
         log.close()
         bar.close()
     return [done[t.key] for t in trials if t.key in done]
 
 
-def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, on_row) -> None:
+def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar) -> None:
     # spawn, not fork: a forked child would inherit the parent's Prolog and GL state.
     ctx = multiprocessing.get_context("spawn")
     limit_threads()
@@ -173,7 +172,7 @@ def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, 
                     finished, _ = wait(running, return_when=FIRST_COMPLETED)
                     for f in finished:
                         running.pop(f)
-                        _record(f.result(), done, log, bar, on_row)
+                        _record(f.result(), done, log, bar)
                     _feed(pool, queue, running, workers * 2)
             except BrokenProcessPool:
                 # A worker died in native code. Which of its trials did it is unknown, so all unfinished ones
@@ -186,7 +185,7 @@ def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, 
                     crashes[t.key] = crashes.get(t.key, 0) + 1
                     if crashes[t.key] >= 2:
                         _record(error_row(t, RuntimeError("a worker process died twice while running it")),
-                                done, log, bar, on_row)
+                                done, log, bar)
                     else:
                         queue.insert(0, t)
 
@@ -198,7 +197,7 @@ def _feed(pool, queue: list[Trial], running: dict, depth: int) -> None:
         running[pool.submit(run_trial_in_worker, t)] = t
 
 
-def _record(row: dict, done: dict, log: ResultLog, bar, on_row) -> None:
+def _record(row: dict, done: dict, log: ResultLog, bar) -> None:
     key = row_key(row)
     if key in done:
         return
@@ -206,8 +205,6 @@ def _record(row: dict, done: dict, log: ResultLog, bar, on_row) -> None:
     log.append(row)
     bar.update(1)
     bar.set_postfix_str(f"{row['task']} {row['method']} #{row['trial']}: {'ok' if row['success'] else 'fail'}")
-    if on_row is not None:
-        on_row(row)
 
 
 def _progress(total: int, initial: int, enabled: bool):
