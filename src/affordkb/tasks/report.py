@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from affordkb.tasks.methods import METHODS
+from affordkb.tasks.methods import ABLATIONS, METHODS
 from affordkb.tasks.metrics import Summary, overall, summarize, summarize_group
 
 # The paper's Table III (cluttered manipulation): success, collision, stability (%).
@@ -98,7 +98,7 @@ def method_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-ABLATED = ("full", "full-no-monitor", "full-no-com", "full-no-rules")
+ABLATED = ("full", *ABLATIONS.values())  # the full method, then each ablation of it
 
 
 def ablation_table(rows: list[dict]) -> str | None:
