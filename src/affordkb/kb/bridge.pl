@@ -34,7 +34,8 @@ language tags exact.
 %   return up to Max answers as JSON `{"ok":true,"vars":[...],"answers":[...],"more":Bool}`, or
 %   `{"ok":false,"error":{"kind":K,"message":M,...}}`. Seconds and Inferences bound the proof.
 py_query(Text, Scene, Max, Seconds, Inferences, Json) :-
-    catch(query_dict(trusted, Text, Scene, Max, Seconds, Inferences, Dict), E, error_dict(E, Text, Dict)),
+    catch(query_dict(trusted, Text, Scene, Max, Seconds, Inferences, Dict), E,
+          error_dict(trusted, E, Text, Dict)),
     json_text(Dict, Json).
 
 %!  py_safe_query(+GoalText, +Scene, +Max, +Seconds, +Inferences, +TextLimit, +StackLimit, -Json) is det.
@@ -46,7 +47,7 @@ py_query(Text, Scene, Max, Seconds, Inferences, Json) :-
 py_safe_query(Text, Scene, Max, Seconds, Inferences, TextLimit, StackLimit, Json) :-
     catch(( maplist(text_number, [TextLimit, StackLimit], [TL, SL]),
             query_dict(sandboxed(TL, SL), Text, Scene, Max, Seconds, Inferences, Dict) ),
-          E, error_dict(E, Text, Dict)),
+          E, error_dict(sandboxed, E, Text, Dict)),
     json_text(Dict, Json).
 
 query_dict(Mode, Text, Scene0, Max0, Seconds0, Inferences0, _{ok:true, vars:Names, answers:Rows, more:More}) :-
@@ -79,10 +80,18 @@ mode_goal(sandboxed(_, _), Text, M, Goal, Bindings) :-
 mode_call(trusted, Goal) :- call(Goal).
 mode_call(sandboxed(TextLimit, StackLimit), Goal) :- sandboxed_call(Goal, TextLimit, StackLimit).
 
-mode_check_answer(trusted, _).
-mode_check_answer(sandboxed(TextLimit, _), Found) :-
-    answer_text_size(Found, Chars),
-    (   Chars > TextLimit -> throw(error(resource_error(answer_text), context(answer, Chars))) ; true ).
+%   JSON readers limit nesting (Python's json: about 1000 levels) and integer digits (Python: 4300):
+%   a deeper answer or a longer integer is refused here, with a message, rather than break the reader.
+answer_max_depth(200).
+answer_max_digits(4000).
+
+mode_check_answer(Mode, Found) :-
+    answer_max_depth(Depth), answer_max_digits(Digits),
+    answer_shape(Found, Depth, Digits, Chars),
+    (   Mode = sandboxed(TextLimit, _), Chars > TextLimit
+    ->  throw(error(resource_error(answer_text), context(answer, Chars)))
+    ;   true
+    ).
 
 text_number(T, N) :- ( number(T) -> N = T ; number_string(N, T) ).
 
@@ -105,9 +114,10 @@ encode(L, J) :- is_list(L), !, maplist(encode, L, J).
 encode(literal(L), J) :- !, encode_literal(L, J).
 encode(V^^T, _{t:lit, v:Lex, dt:T}) :- !, lexical(V, Lex).
 encode(V@L, _{t:lit, v:Lex, lang:L}) :- !, lexical(V, Lex).
+encode(D, _{t:text, v:S}) :- is_dict(D), !, bounded_text(D, 1000, S).  % a dict's functor is no JSON
 encode(T, _{t:term, f:F, a:Args}) :- compound(T), !,
     compound_name_arguments(T, F, As), maplist(encode, As, Args).
-encode(X, _{t:text, v:S}) :- format(string(S), "~q", [X]).
+encode(X, _{t:text, v:S}) :- bounded_text(X, 1000, S).
 
 encode_atom(A, _{t:bnode, v:Id}) :- sub_atom(A, 0, 2, _, '_:'), !, sub_atom(A, 2, _, 0, Id).
 encode_atom(A, _{t:iri, v:A}) :- iri_like(A), !.
@@ -126,26 +136,36 @@ encode_literal(V, _{t:lit, v:Lex}) :- lexical(V, Lex).
 
 lexical(V, S) :- ( string(V) -> S = V ; atom(V) -> atom_string(V, S) ; format(string(S), "~w", [V]) ).
 
-error_dict(E, Text, _{ok:false, error:Err}) :-
+%   error_dict(+Mode, +Error, +GoalText, -Dict): the reply for an error. A sandboxed goal's errors
+%   are described by our own messages only: SWI-Prolog's message translation runs format/2 on parts
+%   of the error term, and a client's term must never be formatted (`~@` calls a goal). The reply is
+%   built under a time limit and its text is bounded, however large the error term.
+error_dict(Mode, E, Text, Dict) :-
+    catch(call_with_time_limit(2, error_dict_(Mode, E, Text, Dict)), _,
+          Dict = _{ok:false, error:_{kind:exception, message:"the error could not be described", goal:Text}}).
+
+error_dict_(Mode, E, Text, _{ok:false, error:Err}) :-
     error_kind(E, Kind, Extra),
-    message_text(E, Msg),
+    message_text(Mode, E, Msg0),
+    bounded_string(Msg0, Msg),
     put_dict(Extra, _{kind:Kind, message:Msg, goal:Text}, Err).
 
-error_kind(error(syntax_error(What), string(S, Pos)), syntax, _{what:What, line:L, column:C}) :- !,
+bounded_string(S0, S) :-
+    (   string_length(S0, L), L > 2000 -> sub_string(S0, 0, 2000, _, S1), string_concat(S1, "...", S) ; S = S0 ).
+
+error_kind(error(syntax_error(What0), string(S, Pos)), syntax, _{what:What, line:L, column:C}) :-
+    integer(Pos), !,
+    bounded_text(What0, 200, What),
     line_column(S, Pos, L, C).
-error_kind(error(syntax_error(What), _), syntax, _{what:What}) :- !.
+error_kind(error(syntax_error(What0), _), syntax, _{what:What}) :- !,
+    bounded_text(What0, 200, What).
 error_kind(error(permission_error(call, sandboxed, PI), context(_, Why)), refused, _{predicate:S, why:Why}) :-
     string(Why), !,
-    format(string(S), "~q", [PI]).
-error_kind(error(permission_error(call, sandboxed, PI), _), refused, _{predicate:S, why:Why}) :- !,
-    format(string(S), "~q", [PI]),
-    Why = "not on the sandbox's list of safe predicates (files, shell, network, halt and the like)".
-error_kind(error(instantiation_error, sandbox(_, _)), refused, _{why:Why}) :- !,
-    Why = "the sandbox cannot tell which predicate a goal built at run time would call".
+    bounded_text(PI, 200, S).
 error_kind(time_limit_exceeded, time_limit, _{}) :- !.
 error_kind(inference_limit_exceeded, inference_limit, _{}) :- !.
 error_kind(error(existence_error(procedure, PI), _), unknown_predicate, _{predicate:S}) :- !,
-    format(string(S), "~q", [PI]).
+    bounded_text(PI, 200, S).
 error_kind(error(Formal, _), Kind, _{}) :- compound(Formal), !, functor(Formal, Kind, _).
 error_kind(error(Formal, _), Formal, _{}) :- atom(Formal), !.
 error_kind(_, exception, _{}).
@@ -158,25 +178,50 @@ line_column(S, Pos, Line, Col) :-
     string_length(LastLine, C0),
     Col is C0 + 1.
 
-message_text(error(permission_error(call, sandboxed, PI), context(_, Why)), Msg) :- string(Why), !,
-    format(string(Msg), "Refused ~q: ~w", [PI, Why]).
-message_text(error(permission_error(call, sandboxed, PI), _), Msg) :- !,
-    format(string(Msg), "Refused ~q: not on the sandbox's list of safe predicates", [PI]).
-message_text(error(instantiation_error, sandbox(_, _)), Msg) :- !,
-    Msg = "Refused: the sandbox cannot tell which predicate a goal built at run time (a variable goal) would call".
-message_text(error(resource_error(text_length), context(PI, N)), Msg) :- !,
-    format(string(Msg), "~q would build text of ~D characters, more than the query's text limit", [PI, N]).
-message_text(error(resource_error(answer_text), context(answer, N)), Msg) :- !,
+%   message_text(+Mode, +Error, -Message): what the client reads. Trusted goals (the CLI, the REPL)
+%   get SWI-Prolog's own translation of errors this does not know; sandboxed goals get ours only.
+message_text(_, error(permission_error(call, sandboxed, PI), context(_, Why)), Msg) :- string(Why), !,
+    bounded_text(PI, 200, P),
+    format(string(Msg), "Refused ~w: ~w", [P, Why]).
+message_text(_, error(resource_error(text_length), context(PI, N)), Msg) :- !,
+    format(string(Msg), "~q would make ~D characters of text, more than the query's text limit allows", [PI, N]).
+message_text(_, error(resource_error(answer_text), context(answer, N)), Msg) :- !,
     format(string(Msg), "The answers hold ~D characters of text, more than the query's text limit", [N]).
-message_text(inference_limit_exceeded, "Inference limit exceeded: the goal ran too long (or loops)") :- !.
-message_text(error(existence_error(procedure, PI), _), Msg) :- !,
-    format(string(Msg), "Unknown procedure: ~q", [PI]).
-message_text(E, Msg) :-
-    E = error(syntax_error(_), _), !,
-    translated(E, Msg0),
-    split_string(Msg0, "\n", "", [Msg|_]).
-message_text(E, Msg) :-
+message_text(_, error(resource_error(answer_depth), context(answer, N)), Msg) :- !,
+    format(string(Msg), "An answer nests deeper than ~D levels, more than a JSON reply may", [N]).
+message_text(_, error(resource_error(answer_integer), context(answer, Bits)), Msg) :- !,
+    Digits is integer(Bits * log(2) / log(10)),
+    format(string(Msg), "An answer holds an integer of more than ~D digits, more than a JSON reply may", [Digits]).
+message_text(_, time_limit_exceeded, "Time limit exceeded: the goal ran too long (or loops)") :- !.
+message_text(_, inference_limit_exceeded, "Inference limit exceeded: the goal ran too long (or loops)") :- !.
+message_text(_, error(existence_error(procedure, PI), _), Msg) :- !,
+    bounded_text(PI, 200, P),
+    format(string(Msg), "Unknown procedure: ~w", [P]).
+message_text(_, error(syntax_error(What), _), Msg) :- !,
+    bounded_text(What, 200, W),
+    format(string(Msg), "Syntax error: ~w", [W]).
+message_text(trusted, E, Msg) :- !,
     translated(E, Msg).
+message_text(sandboxed, E, Msg) :-
+    sandboxed_message(E, Msg).
+
+%   The errors a sandboxed goal can meet, described from their parts, each part written bounded.
+sandboxed_message(error(Formal, _), Msg) :-
+    nonvar(Formal), Formal = resource_error(What), !,
+    bounded_text(What, 100, W),
+    format(string(Msg), "Memory limit exceeded (~w): the goal used more than the query may", [W]).
+sandboxed_message(error(Formal, _), Msg) :-
+    nonvar(Formal), compound(Formal), !,
+    compound_name_arguments(Formal, Kind, Args),
+    maplist([A, T]>>bounded_text(A, 200, T), Args, Texts),
+    atomic_list_concat(Texts, ', ', Parts),
+    format(string(Msg), "~w: ~w", [Kind, Parts]).
+sandboxed_message(error(Formal, _), Msg) :-
+    atom(Formal), !,
+    format(string(Msg), "~w", [Formal]).
+sandboxed_message(E, Msg) :-
+    bounded_text(E, 200, T),
+    format(string(Msg), "The goal raised ~w", [T]).
 
 translated(E, Msg) :-
     catch(( '$messages':translate_message(E, Lines, []),
@@ -199,7 +244,7 @@ py_apply(Graph0, AddText, DelText, Json) :-
                               maplist(assert_in(Graph), Adds) )),
             length(Adds, A), length(Dels, R),
             Dict = _{ok:true, added:A, removed:R} ),
-          E, error_dict(E, "", Dict)),
+          E, error_dict(trusted, E, "", Dict)),
     json_text(Dict, Json).
 
 %!  py_replace(+Graph, +NTriples, -Json) is det.
@@ -211,7 +256,7 @@ py_replace(Graph0, Text, Json) :-
             rdf_transaction(( rdf_unload_graph(Graph), maplist(assert_in(Graph), Triples) )),
             length(Triples, A),
             Dict = _{ok:true, added:A, removed:0} ),
-          E, error_dict(E, "", Dict)),
+          E, error_dict(trusted, E, "", Dict)),
     json_text(Dict, Json).
 
 ntriples("", []) :- !.
@@ -261,7 +306,7 @@ py_add_plan(Plan0, Text, Json) :-
             akb_choice:add_candidates(Plan, Facts),
             length(D.candidates, N),
             Dict = _{ok:true, added:N, removed:0} ),
-          E, error_dict(E, "", Dict)),
+          E, error_dict(trusted, E, "", Dict)),
     json_text(Dict, Json).
 
 candidate_facts(C, [candidate(C.id, C.object, C.part, s(C.s_geom, C.s_stable), free(C.static_free, C.path_free)),

@@ -35,51 +35,96 @@ test(explain_of_entry_point, [nondet, true(nonvar(Proof))]) :-
     answer("explain(grasp_part(pouring, mug0, _), Proof)", 'Proof', Proof).
 test(library_predicates, X == [1, 2]) :-
     answer("findall(Y, member(Y, [1, 2]), X)", 'X', X).
+test(lambda_closure, X == [2, 4]) :-
+    answer("maplist([A, B]>>(B is A * 2), [1, 2], X)", 'X', X).
+test(bagof_with_carets, X == [a, b]) :-
+    answer("setof(K, V^member(K-V, [b-1, a-2]), X)", 'X', X).
 test(bounded_concat_within, X == ab) :-
     answer("atom_concat(a, b, X)", 'X', X).
 test(bounded_concat_over, throws(error(resource_error(text_length), _))) :-
     answer("length(L, 600), maplist(=(ab), L), atomic_list_concat(L, X)", 'X', _).
+test(atoms_paid_in_all, throws(error(resource_error(text_length), _))) :-
+    answer("numlist(1, 500, L), member(N, L), atom_number(A, N), upcase_atom(A, X), fail", 'X', _).
+test(sub_atom_enumeration_paid, throws(error(resource_error(text_length), _))) :-
+    answer("sub_atom(abcdefghijklmnopqrstuvwxyzabcdefghijklmnopqrstuvwxyz, _, _, _, S), fail", 'S', _).
 test(assertz, Why == "it changes the database") :-
     refused("assertz(foo(1))", Why).
 test(assert_as_closure, Why == "it changes the database") :-
     refused("call(assertz, foo(1))", Why).
-test(retract, Why == "it changes the database") :-
-    refused("retract(foo(_))", Why).
-test(abolish, Why == "it changes the database") :-
-    refused("abolish(foo/1)", Why).
+test(assert_in_lambda, Why == "it changes the database") :-
+    refused("maplist([X]>>assertz(X), [foo(1)])", Why).
 test(plan_facts_are_not_writable, Why == "it changes the database") :-
     refused("add_candidates(p, [])", Why).
 test(shell, Why == "it runs programs on the server") :-
     refused("shell('rm -rf /')", Why).
-test(open_file, Why == "it opens files, streams or network connections") :-
-    refused("open('/etc/passwd', read, _)", Why).
-test(halt, Why == "it would stop the server") :-
-    refused("halt", Why).
+test(open_file) :-
+    refused("open('/etc/passwd', read, _)", Why),
+    once(sub_string(Why, _, _, _, "files")).
 test(halt_in_findall, Why == "it would stop the server") :-
     refused("findall(x, halt, _)", Why).
+test(message_to_string_with_a_built_goal) :-
+    refused("atom_concat(she, ll, N), G =.. [N, 'touch /tmp/x'], F =.. [format, \"~@\", [G]], message_to_string(F, S)",
+            Why),
+    once(sub_string(Why, _, _, _, "format")).
+test(throw_refused) :-
+    refused("F =.. [format, \"~@\", [halt]], throw(F)", Why),
+    once(sub_string(Why, _, _, _, "throw")).
+test(goal_built_at_run_time) :-
+    refused("atom_concat(ha, lt, G), call(G)", Why),
+    once(sub_string(Why, _, _, _, "variable")).
+test(closure_built_at_run_time) :-
+    refused("X = shell, maplist(X, [ls])", Why),
+    once(sub_string(Why, _, _, _, "variable")).
 test(sleep) :-
     refused("sleep(30)", Why),
     once(sub_string(Why, _, _, _, "blocks")).
-test(consult, Why == "it changes the loaded rules") :-
-    refused("consult('/tmp/x.pl')", Why).
+test(op) :-
+    refused("op(700, xfx, ===>)", Why),
+    once(sub_string(Why, _, _, _, "settings")).
 test(format_to_atom) :-
     refused("format(atom(_), '~*c', [2000000000, 0'x])", Why),
     once(sub_string(Why, _, _, _, "output")).
 test(catch_any) :-
     refused("catch(repeat, _, true)", Why),
-    once(sub_string(Why, _, _, _, "variable")).
-test(catch_time_limit, Why == "catch/3 may not catch time_limit_exceeded") :-
-    refused("catch(repeat, time_limit_exceeded, true)", Why).
+    once(sub_string(Why, _, _, _, "error(_, _)")).
+test(catch_time_limit) :-
+    refused("catch(repeat, time_limit_exceeded, true)", Why),
+    once(sub_string(Why, _, _, _, "limits")).
 test(catch_named_error_allowed, X == caught) :-
     answer("catch(atom_length(_, _), error(instantiation_error, _), X = caught)", 'X', X).
+test(catch_recovery_checked, Why == "it runs programs on the server") :-
+    refused("catch(atom_length(_, _), error(_, _), shell(ls))", Why).
 test(module_qualified) :-
     refused("system:atom_concat(a, b, _)", Why),
     once(sub_string(Why, _, _, _, "module-qualified")).
+test(module_qualified_rdf_db) :-
+    refused("rdf_db:rdf_retractall(_, _, _, _)", Why),
+    once(sub_string(Why, _, _, _, "module-qualified")).
 test(data_named_like_a_module_allowed) :-
     sandboxed_goal("triple(S, rdfs:label, L)", _, _).
-test(variable_goal, Kind == instantiation_error) :-
-    refused_kind("G = halt, call(G)", Kind).
-test(unknown_predicate_of_user_module, Kind == existence_error) :-
-    refused_kind("load_kb", Kind).
+test(rule_bodies_not_read) :-
+    refused("clause(grasp_part(_, _, _), B)", Why),
+    once(sub_string(Why, _, _, _, "rules")).
+test(not_on_the_list) :-
+    refused("tab(3)", Why),
+    once(sub_string(Why, _, _, _, "output")).
+test(quasi_quotation) :-
+    refused("X = {|string(Y)||hello|}", Why),
+    once(sub_string(Why, _, _, _, "quasi")).
+test(unknown_predicate, Kind == existence_error) :-
+    refused_kind("no_such_predicate_anywhere(1)", Kind).
+test(bounded_text_of_a_large_term) :-
+    length(L, 100000), maplist(=(abcdefghijklmnopqrstuvwxyzabcdefghijklmnopqrstuvwxyzabcdefghijklmnopqrstuvwxyzabcdefghijklmnopqrstuvwxyz), L),
+    bounded_text(f(L, L), 300, S),
+    string_length(S, N), N =< 303.
+test(answer_too_deep, throws(error(resource_error(answer_depth), _))) :-
+    length(L, 300), foldl([_, T0, f(T0)]>>true, L, a, T),
+    answer_shape(T, 200, 4000, _).
+test(answer_long_list_is_flat, N == 10000) :-
+    length(L, 10000), maplist(=(x), L),
+    answer_shape(L, 200, 4000, N).
+test(answer_integer_too_long, throws(error(resource_error(answer_integer), _))) :-
+    X is 10^5000,
+    answer_shape([X], 200, 4000, _).
 
 :- end_tests(sandbox).
