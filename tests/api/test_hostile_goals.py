@@ -246,13 +246,16 @@ def test_hostile_goals_are_refused_or_limited_and_change_nothing(live):
     assert atoms_after - atoms_before < 64 * 1024 * 1024, (atoms_before, atoms_after)
 
 
-@pytest.mark.parametrize("name, kind", [("probe_shell", "refused-goal"), ("probe_throw", "refused-goal"),
-                                        ("huge_integer_answer", "resource-limit"), ("deep_answer", "resource-limit"),
-                                        ("unclosed_quote", "goal-syntax"), ("atom_growth", "resource-limit"),
-                                        ("stack_overflow", "resource-limit"), ("loop", "time-limit")])
-def test_the_probe_cases_get_their_problem(live, name, kind):
+@pytest.mark.parametrize("name, kinds", [
+    ("probe_shell", {"refused-goal"}), ("probe_throw", {"refused-goal"}),
+    ("huge_integer_answer", {"resource-limit"}), ("deep_answer", {"resource-limit"}),
+    ("unclosed_quote", {"goal-syntax"}), ("atom_growth", {"resource-limit"}),
+    ("stack_overflow", {"resource-limit"}),
+    ("loop", {"time-limit", "inference-limit"}),  # which comes first depends on the machine's speed
+])
+def test_the_probe_cases_get_their_problem(live, name, kinds):
     url, _ = live
     with httpx.Client(base_url=url, timeout=60) as c:
         r = c.post("/scenes/victim/query", json={"goal": GOALS[name], "timeout_ms": 1000})
-    assert r.json()["type"].endswith("/" + kind), r.text[:500]
+    assert r.json()["type"].rsplit("/", 1)[-1] in kinds, r.text[:500]
 
