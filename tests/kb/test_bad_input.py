@@ -22,6 +22,16 @@ BAD_WRITES = {
     "part_without_class": (PREFIX + "akb:mug0 akb:hasPart akb:thing .", "part class"),
     "edge_without_target": (PREFIX + "akb:r1 a akb:CollisionRisk ; akb:source akb:mug0 ; akb:riskScore 0.5e0 .",
                             "at least 1"),
+    # Non-finite numbers pass ">= 0" and the datatype, then break every rule that computes with them.
+    "risk_inf": (EDGE.format('"INF"^^<http://www.w3.org/2001/XMLSchema#double>'), "not a finite number"),
+    "risk_overflow": (EDGE.format("1e400"), "not a finite number"),
+    "risk_nan": (EDGE.format('"NaN"^^<http://www.w3.org/2001/XMLSchema#double>'), "not a finite number"),
+    "mass_float_inf": (PREFIX + 'akb:mug0 akb:mass "-INF"^^<http://www.w3.org/2001/XMLSchema#float> .',
+                       "not a finite number"),
+    "decimal_inf": (PREFIX + 'akb:mug0 akb:friction "INF"^^<http://www.w3.org/2001/XMLSchema#decimal> .',
+                    "not a finite number"),
+    "any_property_inf": (PREFIX + 'akb:mug0 <https://example.org/weight> "INF"^^'
+                         '<http://www.w3.org/2001/XMLSchema#double> .', "not a finite number"),
 }
 
 
@@ -124,3 +134,40 @@ def test_a_closed_engine_says_so():
     e.close()
     with pytest.raises(KBError, match="closed"):
         e.query("true")
+
+
+def test_a_reply_python_cannot_read_is_a_query_error():
+    from affordkb.kb.engine import PrologEngine
+
+    def reply(answer: str) -> str:
+        return '{"ok": true, "vars": ["X"], "answers": [[' + answer + ']], "more": false}'
+
+    with pytest.raises(QueryError, match="digits") as e:  # past int's 4300 digits
+        PrologEngine.answers(reply("1" * 5000))
+    assert e.value.kind == "resource_error"
+    with pytest.raises(QueryError, match="nested too deeply") as e:
+        PrologEngine.answers(reply("[" * 5000 + "]" * 5000))
+    assert e.value.kind == "resource_error"
+    with pytest.raises(QueryError) as e:
+        PrologEngine.answers("not json")
+    assert e.value.kind == "unreadable_answer"
+
+
+def test_a_bounded_submit_is_refused_when_the_queue_is_full(engine):
+    import threading
+
+    from affordkb.kb.errors import EngineBusy
+
+    started, release = threading.Event(), threading.Event()
+    running = engine.submit(lambda: started.set() or release.wait(10))  # holds the engine thread
+    try:
+        assert started.wait(10)
+        waiting = engine.submit(lambda: 1, queue_max=1)
+        with pytest.raises(EngineBusy) as e:
+            engine.submit(lambda: 2, queue_max=1)
+        assert e.value.limit == 1 and e.value.waiting >= 1
+        internal = engine.submit(lambda: 3)  # no bound: the store's writes are never refused
+    finally:
+        release.set()
+    assert running.result(timeout=10) and waiting.result(timeout=10) == 1 and internal.result(timeout=10) == 3
+    assert engine.submit(lambda: 4, queue_max=1).result(timeout=10) == 4

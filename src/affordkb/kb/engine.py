@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from affordkb import paths
-from affordkb.kb.errors import KBError, QueryError
+from affordkb.kb.errors import EngineBusy, KBError, QueryError
 from affordkb.kb.terms import python_value
 
 DEFAULT_TIME_LIMIT_S = 5.0
@@ -52,6 +52,7 @@ class PrologEngine:
 
     def __init__(self, load_kb: bool = True) -> None:
         self._jobs: queue.Queue[tuple[Callable[[], Any], Future] | None] = queue.Queue()
+        self._admit = threading.Lock()  # a bounded submit counts the waiting jobs and queues its own as one step
         self._ready: Future = Future()
         self._closed = False
         self._thread = threading.Thread(target=self._serve, args=(load_kb,), name="prolog-engine", daemon=True)
@@ -143,11 +144,25 @@ class PrologEngine:
         return s.value.decode("utf-8") if c.PL_get_chars(term, byref(s), flags) else "<unprintable>"
 
     # ------------------------------------------------------------------ the callers' side
-    def submit(self, fn: Callable[[], Any]) -> Future:
+    def submit(self, fn: Callable[[], Any], queue_max: int | None = None) -> Future:
+        """Queue fn for the engine thread; a Future of its result.
+
+        Args:
+            queue_max: refuse (EngineBusy) when this many jobs already wait, so that a burst of slow goals from
+                clients cannot make every caller wait behind it. None (internal callers: the store's writes
+                through the mirror) is never refused.
+        """
         if self._closed:
             raise KBError("the Prolog engine is closed")
         fut: Future = Future()
-        self._jobs.put((fn, fut))
+        if queue_max is None:
+            self._jobs.put((fn, fut))
+            return fut
+        with self._admit:
+            waiting = self._jobs.qsize()
+            if waiting >= queue_max:
+                raise EngineBusy(waiting, queue_max)
+            self._jobs.put((fn, fut))
         return fut
 
     def call_json(self, name: str, *args: str) -> dict[str, Any]:
@@ -200,9 +215,10 @@ class PrologEngine:
         sandboxed: bool = False,
         text_limit: int = DEFAULT_TEXT_LIMIT,
         stack_limit: int = DEFAULT_STACK_LIMIT,
+        queue_max: int | None = None,
     ) -> Future:
         """query() without waiting: a Future of the reply text, for answers(). An asyncio caller awaits it with
-        asyncio.wrap_future() and so holds no thread while Prolog works."""
+        asyncio.wrap_future() and so holds no thread while Prolog works. queue_max: as for submit()."""
         from affordkb.kb.namespace import scene_graph_iri
 
         graph = str(scene_graph_iri(scene)) if scene else ""
@@ -211,18 +227,28 @@ class PrologEngine:
             name, args = "py_safe_query", [*args, str(int(text_limit)), str(int(stack_limit))]
         else:
             name = "py_query"
-        return self.submit(lambda: self._call_text("akb_bridge", name, args))
+        return self.submit(lambda: self._call_text("akb_bridge", name, args), queue_max)
 
     @staticmethod
     def answers(reply_text: str) -> Answers:
-        """The Answers of a reply from submit_query(); QueryError if the goal failed to run."""
-        reply = json.loads(reply_text)
+        """The Answers of a reply from submit_query(); QueryError if the goal failed to run, or if its answers
+        cannot be read in Python (kind "resource_error": past the digit limit of int or nested too deeply)."""
+        try:
+            reply = json.loads(reply_text)
+        except RecursionError:
+            raise QueryError("resource_error", "an answer is nested too deeply to be read") from None
+        except ValueError as e:  # an integer past Python's 4300 digits (sys.set_int_max_str_digits), or no JSON
+            kind = "resource_error" if "digits" in str(e) else "unreadable_answer"
+            raise QueryError(kind, f"the engine's answer cannot be read: {e}") from None
         if not reply["ok"]:
             err = reply["error"]
             details = {k: v for k, v in err.items() if k not in ("kind", "message")}
             raise QueryError(err["kind"], err["message"], **details)
         names = reply["vars"]
-        rows = [dict(zip(names, map(python_value, row))) for row in reply["answers"]]
+        try:
+            rows = [dict(zip(names, map(python_value, row))) for row in reply["answers"]]
+        except RecursionError:
+            raise QueryError("resource_error", "an answer is nested too deeply to be read") from None
         return Answers(names, rows, reply["more"])
 
     def close(self) -> None:

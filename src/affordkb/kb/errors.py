@@ -56,3 +56,11 @@ class QueryError(KBError):
 
     def __str__(self) -> str:
         return f"{self.kind}: {self.message}"
+
+
+class EngineBusy(KBError):
+    """The engine's queue already holds as many waiting jobs as a caller allowed; nothing was queued."""
+
+    def __init__(self, waiting: int, limit: int) -> None:
+        super().__init__(f"the Prolog engine has {waiting} job(s) waiting, at most {limit} are queued for this caller")
+        self.waiting, self.limit = waiting, limit

@@ -11,6 +11,7 @@ tests/kb/test_validation.py checks that pyshacl, the reference implementation, a
 from __future__ import annotations
 
 import difflib
+import math
 import re
 from collections import defaultdict
 from collections.abc import Iterable
@@ -32,6 +33,9 @@ _LEXICAL = {
     AKB.Pose: re.compile(rf"^{_NUMBER}(?: {_NUMBER}){{6}}$"),
 }
 _BAD_IRI = re.compile(r'[\x00-\x20<>"{}|^`\\]')
+# Numbers the rules compute with: an infinite or NaN value (written "INF", "NaN", or too large, "1e400") makes
+# Prolog's arithmetic raise in every rule that reads it (collision_risk/3, replan_needed/2 ...), not just once.
+_FLOATING = frozenset({XSD.double, XSD.float, XSD.decimal})
 _RANGE_OPS = {SH.minInclusive: ">=", SH.maxInclusive: "<=", SH.minExclusive: ">", SH.maxExclusive: "<"}
 _SUPPORTED = {
     RDF.type, RDFS.comment, RDFS.label, SH.targetClass, SH.targetSubjectsOf, SH.targetObjectsOf,
@@ -217,10 +221,14 @@ class Validator:
         return violations
 
     def check_vocabulary(self, triples: Iterable[Triple]) -> list[Violation]:
-        """Unknown akb: classes and properties (with a suggestion), and IRIs N-Triples cannot carry."""
+        """Unknown akb: classes and properties (with a suggestion), IRIs N-Triples cannot carry, and numbers
+        that are not finite (on any property: shapes cover only some)."""
         out = []
         ns = str(AKB)
         for s, p, o in triples:
+            if isinstance(o, Literal) and o.datatype in _FLOATING and not _finite(o):
+                out.append(Violation(_n(s), _n(p), _n(o), f"is not a finite number: {shorten(str(o.datatype))} "
+                                     "values must be finite (no INF, NaN, or a magnitude past 1.8e308)"))
             for t in (s, p, o):
                 if isinstance(t, URIRef) and _BAD_IRI.search(str(t)):
                     out.append(Violation(_n(s), _n(p), _n(o), f"the IRI <{t}> holds a space or a character "
@@ -291,6 +299,13 @@ def _has_datatype(v: Node, dt: URIRef) -> bool:
     if pattern is not None:
         return bool(pattern.match(str(v)))
     return not getattr(v, "ill_typed", False)
+
+
+def _finite(v: Literal) -> bool:
+    try:
+        return math.isfinite(float(v.toPython()))
+    except (TypeError, ValueError, OverflowError, ArithmeticError):
+        return True  # not a number at all: the shapes' datatype checks say so where it matters
 
 
 def _has_kind(v: Node, kind: URIRef) -> bool:
