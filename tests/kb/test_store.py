@@ -4,6 +4,7 @@ from rdflib import RDF, BNode, Graph, Literal, URIRef
 from rdflib.compare import isomorphic
 from rdflib.namespace import XSD
 
+from affordkb.kb.errors import KBError
 from affordkb.kb.namespace import AKB, scene_graph_iri
 from affordkb.kb.store import Store
 
@@ -115,3 +116,102 @@ def test_removing_a_plain_literal_keeps_its_language_twin(store, scene_id):
     store.remove(scene_id, [(AKB.mug0, RDFS.label, Literal("mug"))])
     assert (AKB.mug0, RDFS.label, Literal("mug", lang="en")) in store.triples(scene_id)
     assert store.mirror.triples(str(scene_graph_iri(scene_id))) == store.triples(scene_id)
+
+
+# ---------------------------------------------------------------------- on disk (Oxigraph)
+RDFS_LABEL = URIRef("http://www.w3.org/2000/01/rdf-schema#label")
+
+
+def _edge(b, score: str):
+    return [(b, RDF.type, AKB.CollisionRisk), (b, AKB.source, AKB.mug0), (b, AKB.target, AKB.mug0),
+            (b, AKB.riskScore, Literal(score, datatype=XSD.double))]
+
+
+def test_on_disk_round_trip_is_exact_across_restart(tmp_path, engine, scene_id):
+    """Each commit is a SPARQL update: IRIs, blank-node labels, language tags, datatypes and escapes survive
+    it and a reopening, in the store and in the mirror rebuilt from it. (Oxigraph keeps numbers by value:
+    "0.850"^^xsd:double comes back as "0.85", so the numbers here are written in their canonical form.)"""
+    a, b = BNode("edge7"), BNode()
+    triples = MUG + _edge(a, "0.85") + _edge(b, "0.5") + [
+        (AKB.mug0, RDFS_LABEL, Literal("tasse à café", lang="fr")),
+        (AKB.mug0, URIRef("http://www.w3.org/2000/01/rdf-schema#comment"),
+         Literal('say "hi"\nnew line \\ ok \\u0041 \x00 \x7f \t\r')),
+        (AKB.mug0, AKB.centreOfMass, Literal("0 0 0.05", datatype=AKB.Vector3)),
+        (AKB.mug0, URIRef("http://example.org/x#count"), Literal(3)),
+        (AKB.mug0, URIRef("http://example.org/x#ok"), Literal(True)),
+    ]
+    s1 = Store(directory=tmp_path, engine=engine)
+    s1.add(scene_id, triples)
+    with s1.transaction(scene_id) as tx:  # one edge's score changes; the other blank node keeps its own
+        tx.remove((a, AKB.riskScore, Literal("0.85", datatype=XSD.double)))
+        tx.add((a, AKB.riskScore, Literal("0.25", datatype=XSD.double)))
+    expected = (set(triples) - {(a, AKB.riskScore, Literal("0.85", datatype=XSD.double))}) | {
+        (a, AKB.riskScore, Literal("0.25", datatype=XSD.double))}
+    assert s1.triples(scene_id) == expected
+    assert s1.mirror.triples(str(scene_graph_iri(scene_id))) == expected
+    s1.close()
+    s2 = Store(directory=tmp_path, engine=engine)
+    assert s2.triples(scene_id) == expected
+    assert s2.mirror.triples(str(scene_graph_iri(scene_id))) == expected
+    s2.close()
+
+
+class _Writes:
+    """Stands in for the pyoxigraph store and notes every call that writes."""
+
+    WRITES = {"add", "add_graph", "bulk_extend", "bulk_load", "clear", "clear_graph", "extend", "load", "remove",
+              "remove_graph", "update"}
+
+    def __init__(self, inner) -> None:
+        self.inner, self.calls = inner, []
+
+    def __getattr__(self, name: str):
+        if name in self.WRITES:
+            self.calls.append(name)
+        return getattr(self.inner, name)
+
+
+def test_on_disk_each_write_is_one_oxigraph_transaction(tmp_path, engine, scene_id):
+    """Removals, additions, the scene's marker, replace and drop: each one update (one RocksDB write batch),
+    which a kill -9 leaves whole or absent (tests/api/test_durability.py kills a real server to show it)."""
+    store = Store(directory=tmp_path, engine=engine)
+    spy = _Writes(store._oxigraph)
+    store._oxigraph = store.dataset.store._store = spy  # what Store writes through and what rdflib reads through
+    old = [(URIRef(f"urn:x:{i}"), RDFS_LABEL, Literal(f"old {i}")) for i in range(600)]
+    new = [(URIRef(f"urn:x:{i}"), RDFS_LABEL, Literal(f"new {i}")) for i in range(600)]
+    for write in (lambda: store.add(scene_id, MUG + old + _edge(BNode(), "0.5")),
+                  lambda: store.commit(_tx(scene_id, add=new, remove=old)),
+                  lambda: store.replace(scene_id, MUG),
+                  lambda: store.add(scene_id + "_empty", []),
+                  lambda: store.drop(scene_id)):
+        spy.calls.clear()
+        write()
+        assert spy.calls == ["update"]
+    assert store.scenes() == [scene_id + "_empty"]
+    store.close()
+    del spy  # the last reference to the pyoxigraph store: RocksDB lets the directory go
+    assert Store(directory=tmp_path, engine=None).scenes() == [scene_id + "_empty"]  # an empty scene persists
+
+
+def _tx(scene: str, add, remove):
+    from affordkb.kb.store import Transaction
+
+    tx = Transaction(scene)
+    tx.add_all(add)
+    tx.remove_all(remove)
+    return tx
+
+
+def test_on_disk_failed_write_leaves_store_and_mirror_as_they_were(tmp_path, engine, scene_id):
+    store = Store(directory=tmp_path, engine=engine)
+    store.add(scene_id, MUG)
+    bad = BNode("not a label")  # Oxigraph refuses it: the whole commit fails, the ground triples too
+    try:
+        store.add(scene_id, [(AKB.mug0, RDFS_LABEL, Literal("mug")), (bad, RDF.type, AKB.Gripper)])
+    except KBError:
+        pass
+    else:
+        raise AssertionError("the commit should have failed")
+    assert store.triples(scene_id) == set(MUG)
+    assert store.mirror.triples(str(scene_graph_iri(scene_id))) == set(MUG)
+    store.close()

@@ -5,8 +5,9 @@ from __future__ import annotations
 import json
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,6 +44,30 @@ class SimScene:
         self.thread.shutdown(wait=False)
 
 
+class SceneLocks:
+    """One lock per scene id, kept only while someone holds or waits for it (ids come from clients)."""
+
+    def __init__(self) -> None:
+        self._guard = threading.Lock()
+        self._locks: dict[str, tuple[threading.Lock, int]] = {}  # id -> (lock, holders and waiters)
+
+    @contextmanager
+    def __call__(self, scene: str) -> Iterator[None]:
+        with self._guard:
+            lock, users = self._locks.get(scene, (threading.Lock(), 0))
+            self._locks[scene] = (lock, users + 1)
+        try:
+            with lock:
+                yield
+        finally:
+            with self._guard:
+                users = self._locks[scene][1] - 1
+                if users:
+                    self._locks[scene] = (lock, users)
+                else:
+                    del self._locks[scene]
+
+
 class Service:
     """The store (in memory or on disk) mirrored into the one Prolog engine, and the scenes' simulators."""
 
@@ -56,25 +81,47 @@ class Service:
         # must not wait for the store's lock on the event loop while a large write commits.
         self.ids: set[str] = set(self.store.scenes())
         self.lock = threading.Lock()  # scene creation and deletion
+        # Every write to one scene (create, patch, delete) holds its lock from the check that it exists (or
+        # not) to the commit: a PATCH cannot land after a DELETE and bring the scene back.
+        self.scene_lock = SceneLocks()
         # Which scenes came from a built-in simulated scene (name, seed), kept beside the store so that a
         # restarted server can rebuild their simulators when a plan is asked for.
         self._sims_file = Path(settings.store) / SIMS_FILE if settings.store else None
         self.recorded: dict[str, dict[str, Any]] = {}
+        self._pending: dict[str, dict[str, Any]] = {}  # built-in scenes being simulated, not yet acknowledged
         if self._sims_file is not None and self._sims_file.is_file():
-            known = set(self.store.scenes())
-            self.recorded = {k: v for k, v in json.loads(self._sims_file.read_text()).items() if k in known}
+            self._recover(json.loads(self._sims_file.read_text()))
 
-    def record(self, scene: str, builtin: str | None = None, seed: int = 0) -> None:
-        """Remember (or, with builtin None, forget) a scene's simulator, durably before the client hears of it."""
-        if builtin is None:
-            self.recorded.pop(scene, None)
-        else:
-            self.recorded[scene] = {"builtin": builtin, "seed": seed}
+    def _recover(self, on_file: dict[str, dict[str, Any]]) -> None:
+        """Undo what a crash left half done: a built-in scene still pending was never acknowledged (whole or
+        not at all), and an entry whose scene is gone (killed between the drop and the forgetting) must go
+        before a new scene of that id takes it for its own."""
+        for scene, entry in on_file.items():
+            if entry.get("pending") and scene in self.ids:
+                self.store.drop(scene)
+                self.ids.discard(scene)
+        self.recorded = {k: v for k, v in on_file.items() if k in self.ids and not v.get("pending")}
+        if self.recorded != on_file:
+            self._save()
+
+    def record(self, scene: str, builtin: str | None = None, seed: int = 0, pending: bool = False) -> None:
+        """Remember (or, with builtin None, forget) a scene's simulator, durably before the client hears of it.
+
+        pending: the scene is about to be built; recorded before the store holds any of it, so that a restart
+        can tell a scene the server died building (it is dropped) from one it acknowledged.
+        """
+        self.recorded.pop(scene, None)
+        self._pending.pop(scene, None)
+        if builtin is not None:
+            (self._pending if pending else self.recorded)[scene] = {"builtin": builtin, "seed": seed}
+        self._save()
+
+    def _save(self) -> None:
         if self._sims_file is None:
             return
         tmp = self._sims_file.with_suffix(".tmp")
         with open(tmp, "w") as f:
-            json.dump(self.recorded, f)
+            json.dump({**self.recorded, **{k: {**v, "pending": True} for k, v in self._pending.items()}}, f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, self._sims_file)

@@ -2,34 +2,32 @@
 
 A commit is all or nothing: the change is checked against the shapes first, then sent to the Prolog
 mirror, then applied to rdflib. If any step refuses, the store and the mirror stay as they were.
+On disk, each commit (and each creation and drop of a scene) is one SPARQL update on the Oxigraph
+store, which Oxigraph writes as one RocksDB write batch: a crash (kill -9) leaves it whole or absent.
 """
 
 from __future__ import annotations
 
-import json
 import threading
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from rdflib import Dataset, Graph, Literal, URIRef
-from rdflib.exceptions import ParserError
+import pyoxigraph
+from oxrdflib import OxigraphStore
+from rdflib import BNode, Dataset, Graph, Literal, URIRef
 from rdflib.namespace import XSD
-from rdflib.plugins.parsers.notation3 import BadSyntax
 
 from affordkb import paths
 from affordkb.kb.engine import PrologEngine
-from affordkb.kb.errors import KBError, LoadError, ValidationError
+from affordkb.kb.errors import KBError, ValidationError
 from affordkb.kb.mirror import Mirror
 from affordkb.kb.namespace import PREFIXES, SCENE_BASE, scene_graph_iri, scene_id
-from affordkb.kb.terms import Triple
+from affordkb.kb.rdf_input import parse_rdf
+from affordkb.kb.terms import Triple, nt_term
 from affordkb.kb.validation import DataView, Validator
 
-FORMATS = {  # file suffix -> rdflib format name
-    ".ttl": "turtle", ".turtle": "turtle", ".nt": "nt", ".ntriples": "nt",
-    ".jsonld": "json-ld", ".json": "json-ld",
-}
 EXPORT_FORMATS = {
     "turtle": "turtle", "ttl": "turtle", "nt": "nt", "ntriples": "nt", "json-ld": "json-ld", "jsonld": "json-ld",
 }
@@ -90,10 +88,13 @@ class Store:
                  validate: bool = True) -> None:
         self._lock = threading.RLock()
         self.directory = Path(directory) if directory else None
+        # On disk we hold the pyoxigraph store ourselves: rdflib reads through oxrdflib, commits go straight to
+        # Oxigraph as one update each (oxrdflib writes triple by triple, each its own transaction).
+        self._oxigraph: pyoxigraph.Store | None = None
         if self.directory is not None:
             self.directory.mkdir(parents=True, exist_ok=True)
-            self.dataset = Dataset(store="Oxigraph")
-            self.dataset.open(str(self.directory))
+            self._oxigraph = pyoxigraph.Store(str(self.directory))
+            self.dataset = Dataset(store=_OxigraphReader(store=self._oxigraph))
         else:
             self.dataset = Dataset()
         for prefix, base in PREFIXES.items():
@@ -165,18 +166,29 @@ class Store:
                 elif added or removed:
                     self.mirror.apply(str(graph_iri), added, removed)
             try:
-                for t in removed:
-                    graph.remove(t)
-                self.dataset.addN((s, p, o, graph) for s, p, o in added)
-                self.dataset.graph(graph_iri)  # the scene exists from its first commit, even when empty
-            except Exception as e:  # undo in rdflib, then bring Prolog back to what rdflib holds
-                for t in added:
-                    graph.remove(t)
-                self.dataset.addN((s, p, o, graph) for s, p, o in removed)
+                self._apply(graph, added, removed, tx.clear_first)
+            except Exception as e:  # the store holds what it held: bring Prolog back to it
                 if self.mirror is not None:
                     self.mirror.replace(str(graph_iri), graph)
                 raise KBError(f"the store could not apply the change to scene {tx.scene!r}: {e}") from e
             return CommitReport(tx.scene, len(added), len(removed), len(graph))
+
+    def _apply(self, graph: Graph, added: list[Triple], removed: set[Triple], clear: bool) -> None:
+        """Write a validated change; the scene exists from its first commit, even when it is empty."""
+        if self._oxigraph is not None:
+            self._oxigraph.update(sparql_update(graph.identifier, added, removed, clear),
+                                  custom_functions=_bnode_functions())
+            return
+        try:  # in memory: triple by triple, undone by hand if one fails
+            for t in removed:
+                graph.remove(t)
+            self.dataset.addN((s, p, o, graph) for s, p, o in added)
+            self.dataset.graph(graph.identifier)
+        except Exception:
+            for t in added:
+                graph.remove(t)
+            self.dataset.addN((s, p, o, graph) for s, p, o in removed)
+            raise
 
     def add(self, scene: str, triples: Iterable[Triple], source: str = "") -> CommitReport:
         tx = Transaction(scene)
@@ -195,17 +207,25 @@ class Store:
         return self.commit(tx, source)
 
     def create(self, scene: str) -> None:
-        """Make an empty scene."""
+        """Make an empty scene (Oxigraph keeps an empty named graph: it survives a restart)."""
         with self._lock:
             self.dataset.graph(scene_graph_iri(scene))
 
     def drop(self, scene: str) -> None:
-        """Delete a scene from the store and the mirror."""
+        """Delete a scene from the store and the mirror, both or neither."""
         iri = scene_graph_iri(scene)
         with self._lock:
             if self.mirror is not None:
                 self.mirror.drop(str(iri))
-            self.dataset.remove_graph(self.dataset.graph(iri))
+            try:
+                if self._oxigraph is not None:  # triples and graph name in one transaction
+                    self._oxigraph.update(f"DROP SILENT GRAPH {nt_term(iri)}")
+                else:
+                    self.dataset.remove_graph(self._graph(scene))
+            except Exception as e:
+                if self.mirror is not None:
+                    self.mirror.replace(str(iri), self._graph(scene))
+                raise KBError(f"the store could not drop scene {scene!r}: {e}") from e
 
     # ------------------------------------------------------------------ files
     def load(self, scene: str, path: str | Path | None = None, data: str | None = None,
@@ -237,6 +257,71 @@ class Store:
     def close(self) -> None:
         with self._lock:
             self.dataset.close()
+            self._oxigraph = None  # the last reference: RocksDB closes and the directory may be opened again
+
+
+class _OxigraphReader(OxigraphStore):
+    """oxrdflib's store, reading a plain literal back plain: it gives every one xsd:string, which RDF 1.1 makes
+    the same term but rdflib does not, so a scene read from disk would differ from what was committed (and
+    from the mirror, which a restart would then fill with the typed twins)."""
+
+    def triples(self, triple_pattern: tuple, context: Graph | None = None) -> Iterator[tuple[Triple, Iterator]]:
+        for t, contexts in super().triples(triple_pattern, context):
+            yield canonical(t), contexts
+
+
+_BNODE = "urn:affordkb:sparql:bnode"  # our SPARQL function: the blank node with this label
+
+
+def _bnode_functions() -> dict:
+    # SPARQL gives a blank node written in an update a fresh label, and DELETE DATA refuses them; the scene's
+    # own labels reach Oxigraph through this function instead (what the mirror and later commits name them by).
+    return {pyoxigraph.NamedNode(_BNODE): lambda label: pyoxigraph.BlankNode(label.value)}
+
+
+def sparql_update(graph: URIRef, added: Iterable[Triple], removed: Iterable[Triple], clear: bool = False) -> str:
+    """One SPARQL update that makes the change to the named graph (Oxigraph runs an update as one transaction).
+
+    Ground triples go in DELETE DATA / INSERT DATA; triples with blank nodes in one DELETE/INSERT whose WHERE
+    binds each blank node by its label (through _BNODE), so no other blank node is touched.
+    """
+    g = nt_term(graph)
+    ops = [f"CREATE SILENT GRAPH {g}"]  # the scene's marker, in the same transaction as its triples
+    if clear:
+        ops.append(f"CLEAR SILENT GRAPH {g}")
+    ground_removed, blank_removed = _split_blank(removed)
+    ground_added, blank_added = _split_blank(added)
+    if ground_removed:
+        ops.append(f"DELETE DATA {{ GRAPH {g} {{\n{_lines(ground_removed, {})}}} }}")
+    if blank_removed or blank_added:
+        names: dict[BNode, str] = {}
+        for t in blank_removed + blank_added:
+            for term in t:
+                if isinstance(term, BNode) and term not in names:
+                    # A label Oxigraph refuses raises here: inside the update it would only leave ?b unbound
+                    # and skip the triple, while the mirror holds it.
+                    pyoxigraph.BlankNode(str(term))
+                    names[term] = f"?b{len(names)}"
+        clauses = [f"{verb} {{ GRAPH {g} {{\n{_lines(ts, names)}}} }}"
+                   for verb, ts in (("DELETE", blank_removed), ("INSERT", blank_added)) if ts]
+        binds = " ".join(f'BIND(<{_BNODE}>({nt_term(Literal(str(b)))}) AS {v})' for b, v in names.items())
+        ops.append(f"{' '.join(clauses)} WHERE {{ {binds} }}")
+    if ground_added:
+        ops.append(f"INSERT DATA {{ GRAPH {g} {{\n{_lines(ground_added, {})}}} }}")
+    return " ;\n".join(ops)
+
+
+def _split_blank(triples: Iterable[Triple]) -> tuple[list[Triple], list[Triple]]:
+    ground: list[Triple] = []
+    blank: list[Triple] = []
+    for t in triples:
+        (blank if any(isinstance(term, BNode) for term in t) else ground).append(t)
+    return ground, blank
+
+
+def _lines(triples: list[Triple], names: dict[BNode, str]) -> str:
+    # N-Triples escapes are SPARQL's too (ECHAR, UCHAR), so literals arrive with their exact lexical form.
+    return "".join(" ".join(names[x] if isinstance(x, BNode) else nt_term(x) for x in t) + " .\n" for t in triples)
 
 
 def canonical(t: Triple) -> Triple:
@@ -245,45 +330,6 @@ def canonical(t: Triple) -> Triple:
     if isinstance(o, Literal) and o.datatype == XSD.string:
         return s, p, Literal(str(o))
     return t
-
-
-def parse_rdf(path: str | Path | None = None, data: str | None = None, format: str | None = None) -> list[Triple]:
-    """Triples of an RDF file or text (Turtle, N-Triples, JSON-LD), or a LoadError naming file and line."""
-    source = str(path) if path is not None else "<data>"
-    if format is None:
-        if path is None:
-            raise LoadError("give the format of RDF text: turtle, nt or json-ld")
-        format = FORMATS.get(Path(path).suffix.lower())
-        if format is None:
-            raise LoadError(f"{source}: unknown file type {Path(path).suffix!r}; use .ttl, .nt or .jsonld")
-    format = EXPORT_FORMATS.get(format, format)
-    if path is not None and not Path(path).is_file():
-        raise LoadError(f"{source}: no such file")
-    g = Graph()
-    try:
-        if path is not None:
-            g.parse(str(path), format=format)
-        else:
-            g.parse(data=data, format=format)
-    except BadSyntax as e:
-        why = getattr(e, "_why", None) or e.message
-        raise LoadError(f"{source}:{e.lines + 1}: Turtle syntax error: {why}") from None
-    except json.JSONDecodeError as e:
-        raise LoadError(f"{source}:{e.lineno}: JSON syntax error: {e.msg}") from None
-    except (ParserError, ValueError, SyntaxError) as e:
-        raise LoadError(f"{source}: {_locate(e, path, data)}{e}") from None
-    return list(g)
-
-
-def _locate(e: Exception, path: str | Path | None, data: str | None) -> str:
-    """N-Triples errors quote the bad line; find its number."""
-    text = str(e)
-    if "Invalid line" in text or "Invalid" in text:
-        body = Path(path).read_text(errors="replace") if path is not None else (data or "")
-        for i, line in enumerate(body.splitlines(), 1):
-            if line.strip() and line.strip()[:30] in text:
-                return f"line {i}: "
-    return ""
 
 
 __all__ = ["CommitReport", "Store", "Transaction", "URIRef", "knowledge_graph", "parse_rdf"]

@@ -56,8 +56,9 @@ def _invalid(e: PydanticError | ValueError) -> Problem:
 @router.get("", summary="The scenes the server holds")
 def list_scenes(request: Request) -> list[SceneInfo]:
     s = _service(request)
+    # The ids GET /scenes/{id} answers for: a built-in scene being simulated is in the store but not yet here.
     return [SceneInfo(id=i, triples=s.store.size(i), plannable=i in s.sims or i in s.recorded)
-            for i in s.store.scenes()]
+            for i in sorted(s.ids)]
 
 
 @router.post("", status_code=201, summary="Create a scene",
@@ -106,7 +107,7 @@ def _create_from_body(s: Service, scene: str, kind: str, raw: bytes, response: R
 
 
 def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response: Response) -> SceneCreated:
-    with s.lock:
+    with s.lock, s.scene_lock(scene):
         if scene in s.ids:
             raise Problem(409, "scene-exists", "Scene exists", f"id: a scene {scene!r} exists already; PATCH or "
                           "DELETE it", part="id", scene=scene)
@@ -123,7 +124,13 @@ def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response
 
 
 def _create_sim(s: Service, scene: str, b: BuiltinIn) -> None:
-    s.sims[scene] = build_sim(s, scene, b)
+    # Pending on disk before the store holds any of it: a restart drops a scene the server died building.
+    s.record(scene, b.builtin, b.seed, pending=True)
+    try:
+        s.sims[scene] = build_sim(s, scene, b)
+    except BaseException:
+        s.record(scene, None)
+        raise
     s.record(scene, b.builtin, b.seed)
 
 
@@ -180,7 +187,7 @@ def get_scene(request: Request, scene: str = SceneId) -> Response:
               responses=problem_responses(400, 401, 404, 413, 422), dependencies=[Depends(require_token)])
 def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchOut:
     s = _service(request)
-    s.require(scene)
+    s.require(scene)  # early, before parsing; again under the scene's lock below
     tx = Transaction(scene)
     for part, text, put in (("add", body.add, tx.add_all), ("remove", body.remove, tx.remove_all)):
         if text.strip():
@@ -191,10 +198,13 @@ def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchO
             except Exception as e:  # noqa: BLE001 - rdflib's parsers raise many kinds on malformed input
                 raise Problem(400, "rdf-syntax", "RDF syntax error", f"{part}: cannot read it as {body.format}: {e}",
                               part=part) from None
-    try:
-        report = s.store.commit(tx, source="PATCH body")
-    except KBError as e:
-        raise kb_problem(e, "add") from None
+    # The check and the commit under the scene's lock: a DELETE is either wholly before (404) or after.
+    with s.scene_lock(scene):
+        s.require(scene)
+        try:
+            report = s.store.commit(tx, source="PATCH body")
+        except KBError as e:
+            raise kb_problem(e, "add") from None
     return PatchOut(id=scene, added=report.added, removed=report.removed, triples=report.size)
 
 
@@ -202,12 +212,14 @@ def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchO
                responses=problem_responses(401, 404), dependencies=[Depends(require_token)])
 def delete_scene(request: Request, scene: str = SceneId) -> Response:
     s = _service(request)
-    with s.lock:
+    with s.lock, s.scene_lock(scene):
         s.require(scene)
-        s.store.drop(scene)
-        s.ids.discard(scene)
         sim = s.sims.pop(scene, None)
-        s.record(scene, None)
-    if sim is not None:
-        sim.close()
+        try:
+            if sim is not None:  # first: a plan still running on the simulator's thread writes its perception
+                sim.close()
+        finally:
+            s.store.drop(scene)
+            s.ids.discard(scene)
+            s.record(scene, None)  # after the drop: a stale entry left by a crash is forgotten on restart
     return Response(status_code=204)
