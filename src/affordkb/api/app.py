@@ -4,16 +4,19 @@ from __future__ import annotations
 
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 
 from affordkb import __version__
 from affordkb.api import problems
 from affordkb.api.body_limit import BodyLimit
+from affordkb.api.hosts import HostAllowList
+from affordkb.api.kb_problems import kb_problem
 from affordkb.api.models import BuiltinIn, SceneGraphIn
 from affordkb.api.routers import health, plans, queries, risk, scenes
 from affordkb.api.service import Service
 from affordkb.api.settings import Settings
 from affordkb.kb.engine import PrologEngine
+from affordkb.kb.errors import KBError
 
 DESCRIPTION = """Grasp plans and sandboxed knowledge queries over affordkb's scene graphs.
 
@@ -35,9 +38,18 @@ def create_app(settings: Settings | None = None, engine: PrologEngine | None = N
     app = FastAPI(title="affordkb", version=__version__, description=DESCRIPTION, lifespan=lifespan)
     app.state.service = service
     problems.install(app)
+
+    @app.exception_handler(KBError)
+    async def _kb_error(request: Request, exc: KBError):
+        # A store or engine error that a route did not turn into its own problem (a query of /risk that hits
+        # a limit ...): still the client's problem, named as well as the error can.
+        return problems.problem_response(kb_problem(exc, "request"), request.url.path)
+
     for r in (health.router, scenes.router, queries.router, plans.router, risk.router):
         app.include_router(r)
     app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
+    if settings.allowed_hosts is not None:  # added last: the outermost check, before a body is read
+        app.add_middleware(HostAllowList, allowed=settings.allowed_hosts)
     app.openapi = lambda: _openapi(app)
     return app
 

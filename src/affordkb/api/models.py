@@ -16,7 +16,8 @@ Vector = list[float]
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # No Infinity or NaN (Python's json reads them, and 1e400 as infinity): the rules compute with these numbers.
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class PartIn(Strict):

@@ -27,6 +27,8 @@ class Limits:
     query_text_limit_chars: int
     query_stack_limit_bytes: int
     plan_top: int
+    engine_queue_max: int  # sandboxed queries that may wait for the engine; past it, 503 with Retry-After
+    engine_busy_retry_after_s: int
 
     @classmethod
     def load(cls, path: Path = LIMITS_FILE, **overrides: int) -> Limits:
@@ -42,8 +44,12 @@ class Settings:
     Attributes:
         store: keep scenes on disk in this folder (Oxigraph); None keeps them in memory.
         token: when set, every write and query needs `Authorization: Bearer <token>`.
+        allowed_hosts: the Host headers served (exact, lower case, with the port where a client sends one);
+            any other gets 400, which stops a browser page that rebinds its DNS name to this machine.
+            None serves every Host (an app made in-process, e.g. under a test client).
     """
 
     store: str | None = None
     token: str | None = None
+    allowed_hosts: frozenset[str] | None = None
     limits: Limits = dataclasses.field(default_factory=Limits.load)

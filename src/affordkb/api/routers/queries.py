@@ -13,7 +13,7 @@ from affordkb.api.kb_problems import kb_problem
 from affordkb.api.models import QueryIn, QueryOut
 from affordkb.api.problems import Problem, problem_responses
 from affordkb.api.routers.scenes import SceneId
-from affordkb.kb.errors import QueryError
+from affordkb.kb.errors import EngineBusy, KBError, QueryError
 
 router = APIRouter(prefix="/scenes", tags=["queries"])
 
@@ -24,7 +24,7 @@ router = APIRouter(prefix="/scenes", tags=["queries"])
                          "collision_risk/3, replan_needed/2, explain/2 ...). Files, shell, network, halt, changes "
                          "to the database or the rules, and output are refused (403, saying why); a goal that runs "
                          "past its time, inference or memory limit is stopped (422).",
-             response_model=QueryOut, responses=problem_responses(400, 401, 403, 404, 413, 422, 504),
+             response_model=QueryOut, responses=problem_responses(400, 401, 403, 404, 413, 422, 503, 504),
              dependencies=[Depends(require_token)])
 async def query(request: Request, body: QueryIn, scene: str = SceneId) -> JSONResponse:
     s = request.app.state.service
@@ -36,10 +36,19 @@ async def query(request: Request, body: QueryIn, scene: str = SceneId) -> JSONRe
     limit = min(body.limit or lim.query_answers_default, lim.query_answers_max)
     timeout_ms = min(body.timeout_ms or lim.query_timeout_ms_default, lim.query_timeout_ms_max)
     goal = body.goal.strip().removesuffix(".")
-    # Awaited on the event loop: no worker thread waits while the engine thread proves the goal.
-    future = s.engine.submit_query(
-        goal, scene=scene, limit=limit, time_limit=timeout_ms / 1000, inference_limit=lim.query_inference_limit,
-        sandboxed=True, text_limit=lim.query_text_limit_chars, stack_limit=lim.query_stack_limit_bytes)
+    # Awaited on the event loop: no worker thread waits while the engine thread proves the goal. The queue bound
+    # answers a burst of slow goals with 503 at once, instead of making every later client (and the store's
+    # writes, which are never refused) wait behind it.
+    try:
+        future = s.engine.submit_query(
+            goal, scene=scene, limit=limit, time_limit=timeout_ms / 1000, inference_limit=lim.query_inference_limit,
+            sandboxed=True, text_limit=lim.query_text_limit_chars, stack_limit=lim.query_stack_limit_bytes,
+            queue_max=lim.engine_queue_max)
+    except EngineBusy as e:
+        raise Problem(503, "engine-busy", "The engine is busy",
+                      f"goal: {e.waiting} goals wait for the engine already (at most {e.limit}); try again in "
+                      f"{lim.engine_busy_retry_after_s} s", part="goal",
+                      headers={"Retry-After": str(lim.engine_busy_retry_after_s)}) from None
     try:
         # A backstop past Prolog's own time limit, for what that limit cannot interrupt (C code): the client hears
         # back, and a goal still waiting in the engine's queue is dropped.
@@ -48,8 +57,16 @@ async def query(request: Request, body: QueryIn, scene: str = SceneId) -> JSONRe
         raise Problem(504, "engine-timeout", "The engine did not answer in time",
                       f"goal: no answer within {timeout_ms + lim.query_backstop_ms} ms (the engine is busy or the "
                       "goal ran where its time limit cannot stop it); try again later", part="goal") from None
-    try:
-        answers = s.engine.answers(reply)
     except QueryError as e:
         raise kb_problem(e, "goal") from None
-    return JSONResponse(answers_json(answers))  # already the shape of QueryOut: skip validating it again
+    except KBError as e:  # the bridge itself raised, e.g. it could not write an answer as JSON: the goal's answer
+        raise kb_problem(QueryError("unreadable_answer", f"the engine could not send the answers: {e}"),
+                         "goal") from None
+    try:
+        answers = s.engine.answers(reply)  # an answer Python cannot read (too many digits, too deep) is 4xx too
+        return JSONResponse(answers_json(answers))  # already the shape of QueryOut: skip validating it again
+    except QueryError as e:
+        raise kb_problem(e, "goal") from None
+    except RecursionError:  # answers_json or the JSON encoder, on an answer nested past Python's limit
+        raise kb_problem(QueryError("resource_error", "an answer is nested too deeply to be sent as JSON"),
+                         "goal") from None
