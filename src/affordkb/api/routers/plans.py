@@ -43,18 +43,20 @@ def _task_object(sim, body: PlanIn) -> tuple[str, str]:
              responses=problem_responses(401, 404, 409, 413, 422), dependencies=[Depends(require_token)])
 def plan(request: Request, body: PlanIn, scene: str = SceneId) -> dict:
     s = request.app.state.service
-    s.require(scene)
-    sim = s.sims.get(scene)
-    if sim is None and scene in s.recorded:  # made from a built-in scene before a restart: simulate it again
-        with s.lock:
-            sim = s.sims.get(scene) or build_sim(s, scene, BuiltinIn(**s.recorded[scene]))
-            s.sims[scene] = sim
-    if sim is None:
-        raise Problem(409, "geometry-needed", "The scene has no geometry",
-                      f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Create the scene from a "
-                      'built-in simulated scene (POST /scenes {"builtin": "clutter", "seed": 0}) to plan in it.',
-                      scene=scene)
-    return sim.run(_plan, sim, scene, body, s.limits.plan_top)
+    # The whole plan holds the scene's lock: its perception writes into the scene, and a DELETE that came
+    # first has closed the simulator, so the plan finds no scene (404) rather than a closed simulator.
+    with s.scene_lock(scene):
+        s.require(scene)
+        sim = s.sims.get(scene)
+        recorded = s.recorded.get(scene)
+        if sim is None and recorded is not None:  # made from a built-in scene before a restart: simulate it again
+            sim = s.sims[scene] = build_sim(s, scene, BuiltinIn(**recorded))
+        if sim is None:
+            raise Problem(409, "geometry-needed", "The scene has no geometry",
+                          f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Create the scene "
+                          'from a built-in simulated scene (POST /scenes {"builtin": "clutter", "seed": 0}) to plan '
+                          "in it.", scene=scene)
+        return sim.run(_plan, sim, scene, body, s.limits.plan_top)
 
 
 def _plan(sim, scene: str, body: PlanIn, top: int) -> dict:
