@@ -228,3 +228,15 @@ def test_refused_input_leaves_the_store_as_it_was(store, scene_id, fmt, text):
     with pytest.raises(LoadError):
         store.load(scene_id, data=text, format=fmt)
     assert (store.triples(scene_id), store.mirror.triples(str(scene_graph_iri(scene_id)))) == before
+
+
+def test_turtle_text_with_a_relative_iri_is_refused_by_name():
+    with pytest.raises(LoadError, match=r"relative IRI <mug0> has no base"):
+        parse_rdf(data="<mug0> a <https://w3id.org/affordkb#Mug> .", format="turtle")
+
+
+def test_turtle_text_with_its_own_base_resolves_against_it():
+    triples = parse_rdf(data="@base <https://example.org/lab/> . <mug0> a <Mug> .", format="turtle")
+    assert [str(t) for t in triples[0]] == ["https://example.org/lab/mug0",
+                                            "http://www.w3.org/1999/02/22-rdf-syntax-ns#type",
+                                            "https://example.org/lab/Mug"]

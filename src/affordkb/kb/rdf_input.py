@@ -64,13 +64,26 @@ def parse_rdf(path: str | Path | None = None, data: str | None = None, format: s
 
 
 # ---------------------------------------------------------------------- Turtle
+# The base of Turtle text that brings none (@base): a relative IRI resolved against it is refused by name.
+NO_BASE = "https://no-base.invalid/"  # .invalid is reserved (RFC 2606): no real IRI has it
+
+
+def _no_relative_iris(source: str, triples: list[Triple]) -> list[Triple]:
+    for t in triples:
+        for term in t:
+            if isinstance(term, URIRef) and str(term).startswith(NO_BASE):
+                raise LoadError(f"{source}: the relative IRI <{str(term)[len(NO_BASE):]}> has no base: write a full "
+                                "IRI, a prefixed name (akb:mug0), or give @base")
+    return triples
+
+
 def _turtle(source: str, path: str | Path | None, data: str | None) -> list[Triple]:
     g = Graph()
     try:
         if path is not None:
             g.parse(str(path), format="turtle")
-        else:
-            g.parse(data=data, format="turtle")
+        else:  # a client's text has no base: rdflib would resolve <x> against the server's working directory
+            g.parse(data=data, format="turtle", publicID=NO_BASE)
     except BadSyntax as e:
         why = getattr(e, "_why", None) or e.message
         raise LoadError(f"{source}:{e.lines + 1}: Turtle syntax error: {why}") from None
@@ -79,7 +92,7 @@ def _turtle(source: str, path: str | Path | None, data: str | None) -> list[Trip
                         "can follow): write the inner nodes with names of their own") from None
     except (ParserError, ValueError, SyntaxError) as e:
         raise LoadError(f"{source}: Turtle: {e}") from None
-    return list(g)
+    return _no_relative_iris(source, list(g))
 
 
 # ---------------------------------------------------------------------- N-Triples
