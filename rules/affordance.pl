@@ -7,9 +7,18 @@ An affordance holds when perception observed it (akb:affords, eq. 1) or when the
 category says so (kb/objects.ttl): in a Knife the Blade affords Cutting, a Mug as a whole is Pourable.
 Affordances may be named by IRI, local name or label: `grasp` denotes akb:Graspable.
 */
-:- use_module(library(semweb/rdf11)).
-:- use_module(graph).
-:- use_module(objects).
+:- use_module(library(solution_sequences), [distinct/2]).
+:- use_module(graph,
+              [ triple/3,
+                resolve/2,
+                resolve_individual/3,
+                instance_of/2,
+                subclass_of/2
+              ]).
+:- use_module(objects,
+              [ has_part/2,
+                category/2
+              ]).
 
 %!  affordance(?ObjectOrPart, ?Affordance) is nondet.
 %

@@ -1,12 +1,16 @@
-:- use_module(fixture).
+:- use_module(fixture,
+              [ begin_rdf_tests/2,
+                end_rdf_tests/1
+              ]).
+:- use_module(graph, [in_scene/2]).
+:- use_module(affordance, [affordance/2]).
 
-fixture("akb:knife0 a akb:Knife ; akb:hasPart akb:knife0_handle, akb:knife0_blade .
-         akb:knife0_handle a akb:Handle .  akb:knife0_blade a akb:Blade .
-         akb:wb0 a akb:WineBottle ; akb:hasPart akb:wb0_neck .  akb:wb0_neck a akb:Neck .
-         akb:box0 a akb:Box ; akb:affords akb:Openable .").
+fixture(t_aff, "akb:knife0 a akb:Knife ; akb:hasPart akb:knife0_handle, akb:knife0_blade .
+                akb:knife0_handle a akb:Handle .  akb:knife0_blade a akb:Blade .
+                akb:wb0 a akb:WineBottle ; akb:hasPart akb:wb0_neck .  akb:wb0_neck a akb:Neck .
+                akb:box0 a akb:Box ; akb:affords akb:Openable .").
 
-:- begin_tests(affordance, [ setup((fixture(T), load_fixture(t_aff, T))),
-                             cleanup(drop_fixture(t_aff)) ]).
+:- begin_rdf_tests(affordance, t_aff).
 
 test(blade_cuts, [nondet]) :-
     in_scene(t_aff, affordance(knife0_blade, cutting)).
@@ -16,10 +20,10 @@ test(handle_graspable_by_verb, [nondet]) :-
     in_scene(t_aff, affordance(knife0_handle, grasp)).
 test(inherited_from_bottle, [nondet]) :-
     in_scene(t_aff, affordance(wb0_neck, pourable)).
-test(observed, A == 'https://w3id.org/affordkb#Openable') :-
-    in_scene(t_aff, affordance(box0, A)), A == 'https://w3id.org/affordkb#Openable', !.
+test(observed, true(memberchk(akb:'Openable', As))) :-
+    in_scene(t_aff, findall(A, affordance(box0, A), As)).
 test(object_affordances_distinct) :-
     in_scene(t_aff, findall(A, affordance(knife0, A), As)),
     sort(As, Set), length(As, N), length(Set, N).
 
-:- end_tests(affordance).
+:- end_rdf_tests(affordance).

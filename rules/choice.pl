@@ -23,14 +23,30 @@ The grasp planner asserts its candidates as facts, one plan at a time:
 
 The methods the task runs compare differ only in the criteria below, so they share one code path.
 */
-:- use_module(library(semweb/rdf11)).
-:- use_module(library(lists)).
-:- use_module(library(apply)).
-:- use_module(graph).
-:- use_module(grasp).
-:- use_module(params).
+:- use_module(library(lists), [member/2]).
+:- use_module(library(pairs), [pairs_values/2]).
+:- use_module(library(error), [domain_error/2]).
+:- use_module(graph, [instance_of/2]).
+:- use_module(grasp,
+              [ grasp_part/3,
+                forbidden_part/3
+              ]).
+:- use_module(params, [param/2]).
 
 :- dynamic candidate/6, approach/3, part_outward/3, verdict/5.
+
+%!  candidate(?Plan, ?Id, ?Object, ?Part, ?Scores, ?Free) is nondet.
+%
+%   Candidate Id of Plan grasps Part of Object; Scores is s(Geom, Stable) and Free is
+%   free(Static, Path), as add_candidates/2 asserted them.
+
+%!  approach(?Plan, ?Id, ?Vector) is nondet.
+%
+%   The hand moves along Vector, v(X, Y, Z), to grasp candidate Id of Plan.
+
+%!  part_outward(?Plan, ?Part, ?Vector) is nondet.
+%
+%   Handle Part sticks out of its body along Vector, v(X, Y, Z), in Plan.
 
 %!  method(?Method, ?Criteria) is nondet.
 %

@@ -1,32 +1,48 @@
-:- use_module(fixture).
+:- use_module(library(semweb/rdf11), [rdf_global_term/2]).
+:- use_module(library(occurs), [sub_term/2]).
+:- use_module(fixture,
+              [ begin_rdf_tests/3,
+                end_rdf_tests/1
+              ]).
+:- use_module(graph, [in_scene/2]).
+:- use_module(choice,
+              [ method/2,
+                acceptable/4,
+                rejected/5,
+                ranked/4,
+                chosen_grasp/4,
+                add_candidates/2,
+                drop_plan/1
+              ]).
+:- use_module(explain, [explain/2]).
 
-fixture("akb:mug0 a akb:Mug ; akb:hasPart akb:mug0_handle, akb:mug0_body .
-         akb:mug0_handle a akb:Handle .  akb:mug0_body a akb:Body .
-         akb:knife0 a akb:Knife ; akb:hasPart akb:knife0_handle, akb:knife0_blade .
-         akb:knife0_handle a akb:Handle .  akb:knife0_blade a akb:Blade .").
+fixture(t_choice, "akb:mug0 a akb:Mug ; akb:hasPart akb:mug0_handle, akb:mug0_body .
+                   akb:mug0_handle a akb:Handle .  akb:mug0_body a akb:Body .
+                   akb:knife0 a akb:Knife ; akb:hasPart akb:knife0_handle, akb:knife0_blade .
+                   akb:knife0_handle a akb:Handle .  akb:knife0_blade a akb:Blade .").
 
 explained_goal(Id, acceptable(p1, full, pouring, Id)).
 explained_goal(Id-W, rejected(p1, full, pouring, Id, W)).
 explained_goal(Id-W, rejected(p1, collision, pouring, Id, W)).
 
 mug(Plan) :-
-    add_candidates(Plan,
-        [ candidate(1, 'https://w3id.org/affordkb#mug0', 'https://w3id.org/affordkb#mug0_body', s(0.95, 0.90), free(true, true)),
-          candidate(2, 'https://w3id.org/affordkb#mug0', 'https://w3id.org/affordkb#mug0_handle', s(0.80, 0.60), free(true, true)),
-          candidate(3, 'https://w3id.org/affordkb#mug0', 'https://w3id.org/affordkb#mug0_handle', s(0.90, 0.70), free(true, true)),
-          candidate(4, 'https://w3id.org/affordkb#mug0', 'https://w3id.org/affordkb#mug0_handle', s(0.99, 0.99), free(true, false)),
-          candidate(5, 'https://w3id.org/affordkb#mug0', 'https://w3id.org/affordkb#mug0_body', s(0.99, 0.2), free(false, false)),
+    rdf_global_term(
+        [ candidate(1, akb:mug0, akb:mug0_body, s(0.95, 0.90), free(true, true)),
+          candidate(2, akb:mug0, akb:mug0_handle, s(0.80, 0.60), free(true, true)),
+          candidate(3, akb:mug0, akb:mug0_handle, s(0.90, 0.70), free(true, true)),
+          candidate(4, akb:mug0, akb:mug0_handle, s(0.99, 0.99), free(true, false)),
+          candidate(5, akb:mug0, akb:mug0_body, s(0.99, 0.2), free(false, false)),
           approach(1, v(1, 0, 0)), approach(2, v(-1, 0, 0)), approach(3, v(1, 0, 0)),
           approach(4, v(-1, 0, 0)), approach(5, v(0, 0, -1)),
-          part_outward('https://w3id.org/affordkb#mug0_handle', v(1, 0, 0))
-        ]).
+          part_outward(akb:mug0_handle, v(1, 0, 0))
+        ], Facts),
+    add_candidates(Plan, Facts).
 
-:- begin_tests(choice, [ setup((fixture(T), load_fixture(t_choice, T), mug(p1))),
-                         cleanup((drop_plan(p1), drop_fixture(t_choice))) ]).
+:- begin_rdf_tests(choice, t_choice, [setup(mug(p1)), cleanup(drop_plan(p1))]).
 
 test(full_takes_the_handle_from_outside, Id == 2) :-
     in_scene(t_choice, chosen_grasp(p1, full, pouring, Id)).
-test(handle_from_the_body_side_is_rejected, [nondet, Why == through_body('https://w3id.org/affordkb#mug0_handle')]) :-
+test(handle_from_the_body_side_is_rejected, [nondet, Why == through_body(akb:mug0_handle)]) :-
     in_scene(t_choice, rejected(p1, full, pouring, 3, Why)).
 test(path_collision_rejected_by_full, [nondet]) :-
     in_scene(t_choice, rejected(p1, full, pouring, 4, collides(path))).
@@ -52,26 +68,26 @@ test(explain_gives_the_goals_answers) :-
 test(explained, [nondet]) :-
     in_scene(t_choice, explain(chosen_grasp(p1, full, pouring, Id), Proof)),
     Id == 2,
-    sub_term(G, Proof), G == verdict(p1, pouring, 'https://w3id.org/affordkb#mug0',
-                                     'https://w3id.org/affordkb#mug0_handle', functional).
+    rdf_global_term(verdict(p1, pouring, akb:mug0, akb:mug0_handle, functional), Verdict),
+    sub_term(G, Proof), G == Verdict.
 
-:- end_tests(choice).
+:- end_rdf_tests(choice).
 
 knife(Plan) :-
-    add_candidates(Plan,
-        [ candidate(1, 'https://w3id.org/affordkb#knife0', 'https://w3id.org/affordkb#knife0_blade', s(0.99, 0.99), free(true, true)),
-          candidate(2, 'https://w3id.org/affordkb#knife0', 'https://w3id.org/affordkb#knife0_handle', s(0.70, 0.50), free(true, true)),
+    rdf_global_term(
+        [ candidate(1, akb:knife0, akb:knife0_blade, s(0.99, 0.99), free(true, true)),
+          candidate(2, akb:knife0, akb:knife0_handle, s(0.70, 0.50), free(true, true)),
           approach(1, v(0, 0, -1)), approach(2, v(0, 0, -1))
-        ]).
+        ], Facts),
+    add_candidates(Plan, Facts).
 
-:- begin_tests(choice_knife, [ setup((fixture(T), load_fixture(t_choice_k, T), knife(p2))),
-                               cleanup((drop_plan(p2), drop_fixture(t_choice_k))) ]).
+:- begin_rdf_tests(choice_knife, t_choice, [setup(knife(p2)), cleanup(drop_plan(p2))]).
 
 test(never_the_blade, Id == 2) :-
-    in_scene(t_choice_k, chosen_grasp(p2, full, cutting, Id)).
-test(blade_forbidden, [nondet, Why == forbidden_part('https://w3id.org/affordkb#knife0_blade')]) :-
-    in_scene(t_choice_k, rejected(p2, full, cutting, 1, Why)).
+    in_scene(t_choice, chosen_grasp(p2, full, cutting, Id)).
+test(blade_forbidden, [nondet, Why == forbidden_part(akb:knife0_blade)]) :-
+    in_scene(t_choice, rejected(p2, full, cutting, 1, Why)).
 test(geometry_takes_the_blade, Id == 1) :-
-    in_scene(t_choice_k, chosen_grasp(p2, geometry, cutting, Id)).
+    in_scene(t_choice, chosen_grasp(p2, geometry, cutting, Id)).
 
-:- end_tests(choice_knife).
+:- end_rdf_tests(choice_knife).

@@ -10,9 +10,9 @@ the handle was chosen. A proof node is `proof(Goal, Why)` where Why is
   - `triple`: Goal is a triple of the active scope;
   - `computed`: Goal was computed by a built-in, library or aggregate, not unfolded.
 */
-:- use_module(library(semweb/rdf11)).
-:- use_module(library(lists)).
-:- use_module(library(apply)).
+:- use_module(library(lists), [append/3]).
+:- use_module(library(error), [instantiation_error/1]).
+:- use_module(library(solution_sequences), [distinct/2]).
 
 :- meta_predicate explain(0, -).
 

@@ -18,10 +18,20 @@ active scene: the graph selected by in_scene/2, or every graph when none is sele
 Users name things by local name (`mug0`), by `akb:mug0` or by full IRI; resolve/2 turns each into the
 IRI the store holds.
 */
-:- use_module(library(semweb/rdf11)).
-:- use_module(library(semweb/rdfs), []).
-:- use_module(library(apply)).
-:- use_module(library(lists)).
+:- use_module(library(semweb/rdf11),
+              [ rdf/3,
+                rdf/4,
+                rdf_reachable/3,
+                rdf_is_bnode/1,
+                rdf_global_id/2,
+                rdf_current_prefix/2,
+                rdf_register_prefix/2,
+                (rdf_meta)/1,
+                op(_, _, rdf_meta),
+                op(_, _, ^^),
+                op(_, _, @)
+              ]).
+:- use_module(library(solution_sequences), [distinct/2]).
 
 :- rdf_register_prefix(akb, 'https://w3id.org/affordkb#').
 :- rdf_register_prefix(skos, 'http://www.w3.org/2004/02/skos/core#').

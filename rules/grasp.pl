@@ -12,10 +12,17 @@ pouring takes the handle where one exists) and which part classes it forbids (ak
 cutting never closes the gripper on the blade). Tasks may be named by IRI, local name or label
 (`pouring`, `pour`, `akb:PouringTask`).
 */
-:- use_module(library(semweb/rdf11)).
-:- use_module(graph).
-:- use_module(objects).
-:- use_module(affordance).
+:- use_module(graph,
+              [ triple/3,
+                resolve/2,
+                resolve_individual/3,
+                instance_of/2
+              ]).
+:- use_module(objects,
+              [ object/1,
+                has_part/2
+              ]).
+:- use_module(affordance, [affordance/2]).
 
 %!  task(?Task) is nondet.
 %

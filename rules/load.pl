@@ -4,19 +4,64 @@ Consult this file to get every entry point in `user`. load_kb/0 loads the ontolo
 their own graphs (background knowledge every scene sees); load_scene/1 loads a scene file into the
 graph of its scene id (the file's base name).
 */
+% All of rdf11 on purpose: goals typed at the REPL or sent by Python run in user, and may use rdf/3
+% with rdf11 literals and write 0.3^^xsd:double or "mug"@en (its operators).
 :- use_module(library(semweb/rdf11)).
-:- use_module(library(semweb/turtle)).      % rdf_load/2 reads .ttl only with this loaded
-:- use_module(library(semweb/rdf_ntriples)).
-:- use_module(library(filesex)).
+:- use_module(library(semweb/turtle), []).          % rdf_load/2 reads .ttl only with this loaded
+:- use_module(library(semweb/rdf_ntriples), []).    % and .nt only with this
+:- use_module(library(lists), [member/2]).
 
-:- use_module(graph).
-:- use_module(params).
-:- use_module(objects).
-:- use_module(affordance).
-:- use_module(risk).
-:- use_module(grasp).
-:- use_module(choice).
-:- use_module(explain).
+% Every entry point of the rules, for user.
+:- use_module(graph,
+              [ triple/3,
+                in_scene/2,
+                scene_graph/2,
+                kb_graph/1,
+                register_kb_graph/1,
+                resolve/2,
+                resolve_individual/3,
+                instance_of/2,
+                subclass_of/2,
+                local_name/2,
+                number_value/2
+              ]).
+:- use_module(params, [param/2]).
+:- use_module(objects,
+              [ object/1,
+                has_part/2,
+                category/2,
+                whole/2
+              ]).
+:- use_module(affordance, [affordance/2]).
+:- use_module(risk,
+              [ collision_risk/3,
+                max_risk/3,
+                collision_free/2,
+                collision_threshold/2,
+                gripped/1,
+                risk_exceeded/2,
+                replan_needed/2
+              ]).
+:- use_module(grasp,
+              [ task/1,
+                grasp_part/3,
+                forbidden_part/3,
+                suits_task/2
+              ]).
+:- use_module(choice,
+              [ method/2,
+                candidate/6,
+                approach/3,
+                part_outward/3,
+                acceptable/4,
+                rejected/5,
+                ranked/4,
+                chosen_grasp/4,
+                through_body/2,
+                add_candidates/2,
+                drop_plan/1
+              ]).
+:- use_module(explain, [explain/2]).
 
 :- prolog_load_context(directory, Dir),
    file_directory_name(Dir, Root),

@@ -9,8 +9,13 @@
 The scene's objects are the individuals typed with a category below akb:PhysicalObject; their parts
 are linked by akb:hasPart (or akb:partOf, its inverse).
 */
-:- use_module(library(semweb/rdf11)).
-:- use_module(graph).
+:- use_module(library(solution_sequences), [distinct/2]).
+:- use_module(graph,
+              [ triple/3,
+                resolve/2,
+                instance_of/2,
+                subclass_of/2
+              ]).
 
 %!  object(?Object) is nondet.
 %

@@ -14,11 +14,20 @@ akb:source, akb:target, akb:riskScore rho_ij of eq. 2 and akb:time). When one pa
 the latest one counts. The monitor replans when the largest risk on the gripped object exceeds its
 threshold: akb:collisionThreshold on the object, else the parameter tau_coll.
 */
-:- use_module(library(semweb/rdf11)).
-:- use_module(library(aggregate)).
-:- use_module(graph).
-:- use_module(objects).
-:- use_module(params).
+:- use_module(library(aggregate), [aggregate_all/3]).
+:- use_module(library(solution_sequences), [distinct/2]).
+:- use_module(graph,
+              [ triple/3,
+                in_scene/2,
+                resolve/2,
+                number_value/2
+              ]).
+:- use_module(objects,
+              [ object/1,
+                has_part/2,
+                whole/2
+              ]).
+:- use_module(params, [param/2]).
 
 %!  collision_risk(?Source, ?Target, ?Risk) is nondet.
 %
