@@ -197,6 +197,11 @@ message_text(_, inference_limit_exceeded, "Inference limit exceeded: the goal ra
 message_text(_, error(existence_error(procedure, PI), _), Msg) :- !,
     bounded_text(PI, 200, P),
     format(string(Msg), "Unknown procedure: ~w", [P]).
+message_text(_, error(syntax_error(What), _), Msg) :-   % the reader's own terms: safe to translate
+    (   atom(What) ; compound(What), What =.. [_|Args], maplist(atomic, Args) ), !,
+    translated(error(syntax_error(What), _), Msg0),
+    split_string(Msg0, "\n", "", [Msg1|_]),
+    bounded_string(Msg1, Msg).
 message_text(_, error(syntax_error(What), _), Msg) :- !,
     bounded_text(What, 200, W),
     format(string(Msg), "Syntax error: ~w", [W]).
