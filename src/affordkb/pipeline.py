@@ -15,7 +15,7 @@ import numpy as np
 from affordkb.grasp.collision import CollisionChecker
 from affordkb.grasp.geometry import ObjectGeometry
 from affordkb.grasp.plan import GraspPlan
-from affordkb.grasp.planner import GraspPlanner
+from affordkb.grasp.planner import GraspPlanner, Veto
 from affordkb.kb.engine import PrologEngine, shared_engine
 from affordkb.kb.namespace import AKB
 from affordkb.kb.store import Store, knowledge_graph
@@ -120,13 +120,15 @@ class Pipeline:
             raise LookupError(f"no perceived object of category {cls.split('#')[-1]} in scene {self.scene}")
         return str(rows[0]["O"]).split("#")[-1]
 
-    def plan(self, task: str, obj: str, method: str = "full") -> tuple[GraspPlan, ObjectGeometry, CollisionChecker]:
+    def plan(self, task: str, obj: str, method: str = "full", veto: Veto | None = None
+             ) -> tuple[GraspPlan, ObjectGeometry, CollisionChecker]:
         """Plan a grasp. Geometry comes from the simulator's models at their true poses (pose estimation is a
-        later stage); the object's category, parts and the knowledge come from the scene graph."""
+        later stage); the object's category, parts and the knowledge come from the scene graph. `veto` rules
+        candidates out beyond the planner's checks (see GraspPlanner.plan; a replan passes the monitor's)."""
         target = ObjectGeometry.from_sim(self.env, obj)
         # The hand opens fully before it closes on the object (as Skills.pick does): check that motion.
         checker = CollisionChecker.from_env(self.env, preshape=False)
-        return self.planner.plan(self.scene, task, target, checker, method), target, checker
+        return self.planner.plan(self.scene, task, target, checker, method, veto=veto), target, checker
 
     def execute(self, plan: GraspPlan, attempts: int = 5, callback=None, monitor: bool = True, prepare=None,
                 max_replans: int = 3, disturbances=()) -> Execution:
@@ -232,7 +234,9 @@ class Pipeline:
                     out = skills.lift(plan.object, max(0.0, top - float(skills.current_pose().pos[2])))
                     break
                 if not new.ranked:
-                    log.append(f"attempt {attempt}: replan {replans} found no acceptable grasp")
+                    flagged = new.rejected.get("flagged", 0)
+                    log.append(f"attempt {attempt}: replan {replans} found no acceptable grasp"
+                               + (f" ({flagged} the monitor would stop again)" if flagged else ""))
                     return Execution(False, attempt, None, None, "no acceptable grasp after replan", replans=replans,
                                      planned_part=c.part)
                 log.append(f"attempt {attempt}: replan {replans}: grasp {new.best.id} on the {new.best.part} "
@@ -263,7 +267,11 @@ class Pipeline:
         mon.resync()
         if held:
             return None
-        new, _target, _checker = self.plan(plan.task, plan.object, plan.method)
+        # The planner's collision check is not the monitor's test (eq. 2 from the re-perceived poses): a grasp
+        # it finds clear, the flagged one included, can be one the monitor stops again at once. Ask the monitor.
+        standoff, lift = skills.p.pregrasp_standoff, skills.p.lift_height
+        new, _target, _checker = self.plan(plan.task, plan.object, plan.method,
+                                           veto=lambda c: mon.would_flag(c.pose, standoff, lift, c.width))
         return new
 
     def retreat(self, skills, mon=None, held: bool = False):

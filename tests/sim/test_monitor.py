@@ -1,13 +1,16 @@
 """The execution monitor on a real scene: MuJoCo physics, FCL risk (eq. 2), the store and SWI-Prolog's rules.
 
-One clutter scene (seed 0), the mug picked for pick-and-place. The push is the shortest shove that puts a
-neighbour into the open fingers' approach to the planned grasp (sim.disturb.push_into_path), so the tests
-follow whatever grasp the planner prefers.
+One clutter scene (seed 0; the push-and-replan test also on the seeds AFFORDKB_MONITOR_SEEDS lists,
+e.g. "0,2,4"), the mug picked for pick-and-place. The push is the shortest shove that puts a neighbour
+into the open fingers' approach to the planned grasp (sim.disturb.push_into_path), so the tests follow
+whatever grasp the planner prefers, and they assert what must hold of a replan, not one physics trajectory.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
+import re
 
 import numpy as np
 import pytest
@@ -17,6 +20,8 @@ from affordkb.kb.namespace import AKB
 pytestmark = pytest.mark.slow
 
 OBJ = "mug0"
+# Each other seed is one more MuJoCo scene with its offscreen renderer in the session: opt-in (see seeded).
+SEEDS = [int(x) for x in os.environ.get("AFFORDKB_MONITOR_SEEDS", "0").split(",")]
 
 
 @pytest.fixture(scope="module")
@@ -80,22 +85,134 @@ def test_no_trigger_without_a_push_and_few_writes(scene):
     assert (AKB.gripper0, AKB.holds, AKB[OBJ]) in p.writer.current
 
 
-def test_push_into_the_path_triggers_a_replan_that_picks(scene):
-    p, plan = fresh(scene)
+@pytest.fixture(params=SEEDS, ids=lambda seed: f"seed{seed}")
+def seeded(request, scene, engine):
+    """The clutter scene of a seed, picked as `scene` is: seed 0 is `scene` itself; another seed gets a scene
+    id of its own (the engine is shared) and is closed after the test.
+
+    Why opt-in: an environment freed (closed, or collected) while another one's GL context is current frees
+    that other one's offscreen buffers, and its next render comes back empty, so every extra scene in a
+    session risks a later test's perception."""
+    from affordkb.pipeline import Pipeline
+    from affordkb.sim.builtin import builtin_scene
+
+    seed = request.param
+    if seed == 0:
+        yield fresh(scene)
+        return
+    layout, _target = builtin_scene("clutter", seed)
+    p = Pipeline(f"clutter_seed{seed}", seed=seed, engine=engine, encoder="lexical", layout=layout, target=OBJ)
+    p.reset()
+    p.perceive(target=OBJ)
+    plan, _t, _c = p.plan("pick_and_place", OBJ, "full")
+    assert plan.ranked
+    yield p, plan
+    p.env.sim._render_context_offscreen.gl_ctx.make_current()  # free its GL buffers, not another scene's
+    p.env.close()
+    p.store.drop(p.scene)
+
+
+def contacts_of_the_hand(seen: set):
+    """A step callback that notes every contact of the hand, or of the mug it holds, with another object."""
+    from affordkb.sim import measure
+
+    def cb(skills, _name):
+        seen.update((c.source, c.other) for c in measure.collisions(skills.env, target=OBJ, held=OBJ))
+    return cb
+
+
+SWAP = re.compile(r"attempt 1: replan \d+: grasp (\d+) on the \w+ \(was (\d+) on")
+
+
+def test_push_into_the_path_triggers_a_replan_that_picks(seeded):
+    from affordkb.sim import measure
+    from affordkb.sim.monitor import PICK_SKILLS
+
+    p, plan = seeded
     push = shove(p, plan, at_step=10)
-    r = p.execute(plan, disturbances=[push])
+    others = measure.DisplacementMonitor(p.env, exclude=(OBJ, push.neighbour))
+    touched: set = set()
+    r = p.execute(plan, disturbances=[push], callback=contacts_of_the_hand(touched))
     assert push.fired_at == 10
+    # The shove put the neighbour in the path: the monitor stopped the pick before the grasp, for it.
     assert r.triggers, r.log
     t = r.triggers[0]
     assert (t.object, t.neighbour, t.held) == (OBJ, push.neighbour, False)
     assert t.risk > t.threshold == pytest.approx(0.8)
-    assert t.step >= 10 and t.skill == "pregrasp"
+    assert t.step >= 10 and t.skill not in PICK_SKILLS[2:], t  # before the fingers close
     assert push.neighbour in t.reason and "tau_coll" in t.reason and f"{t.risk:.2f}" in t.reason
     assert any("monitor trigger" in line and push.neighbour in line for line in r.log)
-    # The replan took another grasp, from where the arm was, and it held.
-    assert r.success and r.attempts == 1 and r.replans >= 1, r.log
-    assert r.grasp_id != plan.best.id
-    assert any(line.startswith("attempt 1: replan 1: grasp") for line in r.log)
+    # A replan happened, and none took again the grasp it replaced: the monitor had flagged that path.
+    swaps = [(int(a), int(b)) for a, b in SWAP.findall("\n".join(r.log))]
+    assert 1 <= r.replans == len(swaps), r.log
+    assert all(new != old for new, old in swaps), r.log
+    # The pick then succeeded in that attempt: the mug is held and lifted, by a grasp other than the flagged.
+    assert r.success and r.attempts == 1, r.log
+    assert r.grasp_id == swaps[-1][0] != plan.best.id
+    assert measure.grasp_held(p.env, OBJ)
+    assert r.lifted_cm > 50 * p.env.params.control.lift_height  # more than half the lift
+    # Nothing it must not touch was touched: no other object by the hand or the mug, no neighbour moved.
+    assert f"akb:{OBJ}_{r.part}" not in plan.forbidden_parts
+    assert touched == set(), touched
+    assert others.displaced() == {}
+
+
+def shove_next_to(p, gap: float, at_step: int):
+    """A Push that leaves the mug's nearest movable neighbour `gap` (m, to 1 mm) from it, straight toward it."""
+    from affordkb.grasp.geometry import ObjectGeometry
+    from affordkb.perception.risk import body, min_distance
+    from affordkb.sim.disturb import Push
+    from affordkb.sim.monitor import part_hulls
+
+    def hulls(name):
+        return body(name, part_hulls(ObjectGeometry.from_sim(p.env, name)))
+
+    mug, here = hulls(OBJ), p.env.object_pose(OBJ)[0]
+    movable = [n for n, o in p.env.objects.items() if n != OBJ and o.free_joint is not None]
+    near = min(movable, key=lambda n: min_distance(mug, hulls(n)))
+    b, d = hulls(near), here[:2] - p.env.object_pose(near)[0][:2]
+    d /= np.linalg.norm(d)
+    def after(r: float) -> float:  # the gap after a shove of r
+        delta = np.eye(4)
+        delta[:2, 3] = d * r
+        b.move(delta)
+        return min_distance(mug, b)
+
+    lo, hi = 0.0, 0.01  # shove lengths that leave more than `gap`, and at most `gap`
+    while after(hi) > gap:
+        lo, hi = hi, 2 * hi
+    while hi - lo > 1e-3:
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if after(mid) > gap else (lo, mid)
+    return Push(near, at_step, offset=(float(d[0] * lo), float(d[1] * lo), 0.0))
+
+
+def test_a_replan_never_takes_a_grasp_the_monitor_would_stop_again(scene):
+    """A neighbour shoved to within the distance at which eq. 2 alone exceeds tau_coll (no path needed):
+    the monitor stops every grasp of the mug, so the replan finds none, rather than take the flagged one
+    again (or its like) and be stopped again, up to the replan limit."""
+    from affordkb.kb.params import param
+
+    p, plan = fresh(scene)
+    gap = 0.5 * np.log(1 / param("tau_coll")) / param("lambda_d")  # half the distance where rho = tau_coll
+    push = shove_next_to(p, gap, at_step=10)
+    r = p.execute(plan, attempts=1, disturbances=[push])
+    assert r.triggers and r.triggers[0].neighbour == push.neighbour, r.log
+    assert not r.success and r.reason == "no acceptable grasp after replan", r.log
+    assert r.replans == 1 and len(r.triggers) == 1, r.log
+    assert any(re.search(r"replan 1 found no acceptable grasp \(\d+ the monitor would stop again\)", line)
+               for line in r.log), r.log
+
+
+def test_a_veto_keeps_the_vetoed_grasp_from_the_rules(scene):
+    p, plan = fresh(scene)
+    flagged = plan.best.id
+    new, _t, _c = p.plan("pick_and_place", OBJ, "full", veto=lambda c: ["box0"] if c.id == flagged else [])
+    assert new.ranked and new.best.id != flagged and flagged not in {c.id for c in new.ranked}
+    assert new.reasons[flagged] == "flagged(box0)" and new.rejected["flagged"] == 1
+    # Not the full method's path check alone: a method that trusts a static check is kept from it too.
+    geo, _t, _c = p.plan("pick_and_place", OBJ, "geometry", veto=lambda c: ["box0"])
+    assert geo.ranked == [] and geo.rejected["flagged"] >= 1
 
 
 def test_kb_gets_only_changed_risk_edges(scene):

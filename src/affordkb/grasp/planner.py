@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,8 @@ from affordkb.kb.params import param
 
 METHODS = ("geometry", "collision", "com", "full", "full_no_com", "full_no_rules")
 _plan_ids = itertools.count(1)
+# A caller's check beyond the planner's own: a candidate -> the names it must not be taken for (none: fine).
+Veto = Callable[[GraspCandidate], list[str]]
 
 
 @dataclass
@@ -65,7 +68,7 @@ class GraspPlanner:
 
     def plan(self, scene: str, task: str, target: ObjectGeometry, obstacles: CollisionChecker,
              method: str = "full", candidates: list[GraspCandidate] | None = None,
-             explain: bool = True) -> GraspPlan:
+             explain: bool = True, veto: Veto | None = None) -> GraspPlan:
         """Plan a grasp of `target` for `task` in `scene` (whose graph holds the object and its parts).
 
         Args:
@@ -73,6 +76,9 @@ class GraspPlanner:
             candidates: reuse candidates already sampled and checked (the task runs compare methods on
                 the same ones); None samples and checks anew.
             explain: also return the proof of the choice (explain/2) and of the part's role.
+            veto: after a replan trigger, the execution monitor's verdict on a candidate (the neighbours it
+                would stop the pick for). A vetoed candidate is not offered to the rules, whatever the
+                method, and its reason is `flagged(Names)`; sampling checks further candidates instead.
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
@@ -81,15 +87,22 @@ class GraspPlanner:
             raise ValueError(f"unknown task {task!r}; tasks: {', '.join(known)} (or their labels: pouring, ...)")
         t: dict[str, float] = {}
         t0 = time.perf_counter()
+        flagged: dict[int, list[str]] = {}
+        judge = None if veto is None else _recording(veto, flagged)
         if candidates is None:
-            candidates = self.candidates(target, obstacles)
+            candidates = self.candidates(target, obstacles, judge)
+        elif judge is not None:
+            for c in candidates:  # shared with other plans: judged here, left unchanged
+                if c.static_free:
+                    judge(c)
         t["sample_score_check"] = (time.perf_counter() - t0) * 1e3
         t1 = time.perf_counter()
         obj, task_q = quoted(target.name), quoted(task)  # a task IRI, label or local name: all quoted atoms
         grasp_parts = [show(r["P"]) for r in self.engine.query(f"grasp_part({task_q}, {obj}, P)", scene=scene)]
         forbidden = [show(r["P"]) for r in self.engine.query(f"forbidden_part({task_q}, {obj}, P)", scene=scene)]
         plan_id = f"plan{next(_plan_ids)}"
-        self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, candidates)))
+        offered = [c for c in candidates if c.id not in flagged]
+        self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, offered)))
         try:
             ids = self.engine.query(f"ranked({plan_id}, {method}, {task_q}, Ids)", scene=scene).rows[0]["Ids"]
             why = self.engine.query(f"candidate({plan_id}, Id, _, _, _, _), once(rejected({plan_id}, {method}, "
@@ -111,17 +124,22 @@ class GraspPlanner:
         by_id = {c.id: c for c in candidates}
         reasons = {r["Id"]: show(r["Why"]) for r in why}
         reasons.update({c.id: "unchecked" for c in candidates if c.static_free is None})
+        reasons.update({cid: f"flagged({', '.join(names)})" for cid, names in flagged.items()})
         counts: dict[str, int] = {}
         for r in reasons.values():
-            key = r if r.startswith("collides") else r.split("(")[0]  # collides(path), forbidden_part ...
+            key = r if r.startswith("collides") else r.split("(")[0]  # collides(path), forbidden_part, flagged
             counts[key] = counts.get(key, 0) + 1
         ranked = [by_id[i] for i in ids]
         return GraspPlan(scene=scene, task=task, object=target.name, method=method, ranked=ranked,
                          candidates=len(candidates), rejected=counts, grasp_parts=grasp_parts,
                          forbidden_parts=forbidden, explanation=explanation, timings=t, reasons=reasons)
 
-    def candidates(self, target: ObjectGeometry, obstacles: CollisionChecker) -> list[GraspCandidate]:
-        """Sample, score (eq. 3) and collision-check candidates over all of the target's parts."""
+    def candidates(self, target: ObjectGeometry, obstacles: CollisionChecker,
+                   veto: Veto | None = None) -> list[GraspCandidate]:
+        """Sample, score (eq. 3) and collision-check candidates over all of the target's parts.
+
+        A candidate the `veto` names anything for counts as colliding with those names (it is not one of
+        the `free_per_part`), so that the search goes on past it."""
         s = self.settings
         cands = sample_antipodal(target, n=s.candidates, seed=s.seed, approaches=s.approaches)
         stability(cands, target.com, param("lambda_com"))
@@ -138,6 +156,10 @@ class GraspPlanner:
                         c.static_free = not hits["grasp"]
                         c.collides_with = sorted({x for names in hits.values() for x in names})
                         c.collision_free = not c.collides_with
+                        flagged = veto(c) if veto is not None and c.static_free else []
+                        if flagged:
+                            c.collides_with = sorted(set(c.collides_with) | set(flagged))
+                            c.collision_free = False
                     free += bool(c.collision_free)
         return cands
 
@@ -167,3 +189,13 @@ class GraspPlanner:
             if n > 1e-6:
                 out.append({"part": self.part_iri(target.name, p), "vector": [float(x) for x in d / n]})
         return out
+
+
+def _recording(veto: Veto, flagged: dict[int, list[str]]) -> Veto:
+    """The veto, noting each candidate it names anything for in `flagged` (id -> names)."""
+    def judge(c: GraspCandidate) -> list[str]:
+        names = list(veto(c))
+        if names:
+            flagged[c.id] = names
+        return names
+    return judge

@@ -9,6 +9,7 @@ Each is seeded, so a trial sees the same disturbance every time it is run.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -117,17 +118,24 @@ class ArmError:
 
 
 def push_into_path(env, obj: str, grasp: np.ndarray, at_step: int, standoff: float, clearance: float = 0.01,
-                   max_shove: float = 0.12, neighbours=None) -> Push | None:
+                   max_shove: float = 0.12, neighbours=None, threshold: float | None = None) -> Push | None:
     """The shortest horizontal shove that puts a neighbour of `obj` into the open fingers' approach to
     `grasp` (4x4 grip-site pose, approaching from `standoff` back) while it stays `clearance` clear of
-    every other object, `obj` included; None when no neighbour within `max_shove` can get there.
+    every other object, and clear of `obj` by `clearance` more than the distance at which eq. 2 alone
+    (no path) exceeds `threshold` (default tau_coll); None when no neighbour within `max_shove` can get there.
 
-    For benchmarks of the monitor: "a neighbour pushed into the gripper's path" on any scene.
+    For benchmarks of the monitor: "a neighbour pushed into the gripper's path" on any scene. A neighbour
+    left nearer the object than that is not in the path but at it: the monitor stops every grasp of
+    the object, and no replan can help.
     """
     from affordkb.grasp.geometry import ObjectGeometry
     from affordkb.grasp.gripper import PandaHand
+    from affordkb.kb.params import param
     from affordkb.perception.risk import body, box_gap, intersects, min_distance
     from affordkb.sim.monitor import part_hulls
+
+    tau = param("tau_coll") if threshold is None else threshold
+    obj_clearance = math.log(1.0 / tau) / param("lambda_d") + clearance  # exp(-lambda_d d) = tau at the log
 
     hand = PandaHand.load()
     pre = grasp.copy()
@@ -149,8 +157,9 @@ def push_into_path(env, obj: str, grasp: np.ndarray, at_step: int, standoff: flo
                 delta = np.eye(4)
                 delta[:3, 3] = off
                 b.move(delta)
-                clear = all(box_gap(b, o) >= clearance or min_distance(b, o) >= clearance
-                            for m, o in bodies.items() if m != n)
+                clear = all(box_gap(b, o) >= gap or min_distance(b, o) >= gap
+                            for m, o in bodies.items() if m != n
+                            for gap in [obj_clearance if m == obj else clearance])
                 if clear and intersects(sweep, b):
                     best = (float(r), n, off)
                     break

@@ -216,6 +216,25 @@ class ExecutionMonitor:
         self.waypoints = []
         self._segments.clear()
 
+    def would_flag(self, grasp: np.ndarray, standoff: float, lift: float, width: float | None = None) -> list[str]:
+        """The neighbours on which this planned pick (as :meth:`set_pick` takes it), started from where things
+        are now, would raise the risk above the threshold: the monitor's own check, dry.
+
+        For the replanner: the planner's collision check and eq. 2 are different tests (a neighbour 1 cm
+        from the object exceeds tau_coll with no path at all), so a grasp the planner finds clear can be
+        one the monitor stops again at once. Nothing is written and the rules are not asked:
+        risk_exceeded/2 compares the same largest risk, rounded as it is written, with the same threshold.
+        Under pose noise it sees noisy poses, as the monitor does (and draws from the same noise).
+        """
+        saved = self.waypoints, self._phase, self._closed, self._segments
+        self._segments = {}  # the running pick's swept segments stay cached for it
+        try:
+            self.set_pick(grasp, standoff, lift, width)
+            edges = self._edges([pose for _name, pose in self.waypoints], held=False, live=False)
+        finally:
+            self.waypoints, self._phase, self._closed, self._segments = saved
+        return sorted(e.target for e in edges if round(e.risk, 3) > self.threshold)
+
     # -- the callback --------------------------------------------------------------------------------
     def __call__(self, skills, skill: str) -> bool:
         self.steps += 1
@@ -378,11 +397,14 @@ class ExecutionMonitor:
         return convex(corners)
 
     def _score(self, hand: np.ndarray, held: bool, skill: str) -> list[RiskEdge]:
-        bodies = [self._monitored()] + [self._track(n) for n in self.neighbours]
         path = self._path(hand, skill)
+        live = path[0] is hand  # the first segment starts where the hand is now: it changes every step
+        return self._edges(path, held, live)
+
+    def _edges(self, path: list[np.ndarray], held: bool, live: bool) -> list[RiskEdge]:
+        bodies = [self._monitored()] + [self._track(n) for n in self.neighbours]
         # The last segment of a planned pick is the lift, made with the fingers closed on the object.
         closed_from = len(path) - 2 if self.waypoints else len(path)
-        live = path[0] is hand  # the first segment starts where the hand is now: it changes every step
         sweep = self._sweep(path, closed_from, held, live)
         return risk_edges(bodies, source=self.obj, path=sweep, exclude=self.exclude).edges
 
