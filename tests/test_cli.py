@@ -110,3 +110,58 @@ def test_run_lists_tasks_and_methods_and_names_what_is_wrong(cli_env):
 def test_bench_lists_the_benchmarks(cli_env):
     r = run("bench", env=cli_env)
     assert r.returncode == 0 and "bench/task_runs.py" in r.stdout and "bench/http_service.py" in r.stdout
+
+
+def one_line_error(r, command: str = "query") -> str:
+    """The stderr of a refused command: one line naming the command, no traceback."""
+    err = r.stderr.strip()
+    assert "Traceback" not in r.stderr and len(err.splitlines()) == 1, r.stderr
+    assert err.startswith(f"affordkb {command}: error: "), err
+    return err
+
+
+def test_query_help_says_it_is_not_sandboxed(cli_env):
+    r = run("query", "--help", env=cli_env)
+    assert r.returncode == 0 and "Not sandboxed" in r.stdout
+
+
+@pytest.mark.parametrize("goal, says", [
+    ("X is 10^5000", "digits"),                           # past Python's int string limit
+    ("X = " + "f(" * 3000 + "a" + ")" * 3000, "nest"),    # deeper than json.loads recurses
+    ("X = 'abc", "quoted"),                               # an unclosed quote
+    ('X = "abc', "quoted"),
+])
+def test_a_bad_goal_is_the_users_error(cli_env, goal, says):
+    r = run("query", goal, env=cli_env)
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert says in one_line_error(r)
+
+
+@pytest.mark.parametrize("option, value", [("--timeout", "-1"), ("--timeout", "0"), ("--timeout", "nan"),
+                                           ("--timeout", "soon"), ("--limit", "0"), ("--limit", "-2"),
+                                           ("--limit", "1.5")])
+def test_query_refuses_limits_that_mean_nothing(cli_env, option, value):
+    r = run("query", option, value, "true", env=cli_env)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"affordkb query: error: argument {option}: " in r.stderr.splitlines()[-1], r.stderr
+
+
+def test_a_store_that_is_a_file_is_the_users_error(cli_env, tmp_path):
+    path = tmp_path / "not-a-dir"
+    path.write_text("")
+    r = run("load", "--store", str(path), KITCHEN, env=cli_env)
+    assert r.returncode == 2
+    assert f"--store {path} is a file" in one_line_error(r, "load")
+
+
+def test_an_internal_error_exits_3_in_one_line_and_shows_its_traceback_with_debug(cli_env):
+    boom = ("import sys, affordkb.cli as cli\n"
+            "def boom(args):\n    raise RuntimeError('a bug\\nsecond line')\n"
+            "cli.cmd_export = boom\nsys.exit(cli.main(sys.argv[1:]))\n")
+    r = subprocess.run([sys.executable, "-c", boom, "export", KITCHEN], capture_output=True, text=True,
+                       env=cli_env, timeout=60, cwd=ROOT)
+    assert r.returncode == 3 and r.stderr.strip() == \
+        "affordkb export: internal error: RuntimeError: a bug (run `affordkb --debug export ...` for the traceback)"
+    r = subprocess.run([sys.executable, "-c", boom, "--debug", "export", KITCHEN], capture_output=True, text=True,
+                       env=cli_env, timeout=60, cwd=ROOT)
+    assert r.returncode == 3 and "Traceback" in r.stderr and "RuntimeError: a bug" in r.stderr

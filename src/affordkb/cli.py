@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import sys
+import traceback
 from collections import Counter
 from pathlib import Path
 
@@ -17,6 +18,9 @@ EXAMPLE_SCENE = "examples/kitchen.ttl"
 
 class CLIError(Exception):
     """A user-facing error: printed without a traceback, exit status 2."""
+
+
+USER_ERROR, INTERNAL_ERROR = 2, 3  # exit statuses: the user can fix the first; the second is our bug
 
 
 # ---------------------------------------------------------------------- helpers
@@ -33,13 +37,24 @@ def _scene_id(path: str) -> str:
     return stem
 
 
+def _store(directory: str | None, engine=None):
+    """The store of --store DIR (in memory without it); a path that cannot hold one is the user's error."""
+    from affordkb.kb.store import Store
+
+    if directory and Path(directory).exists() and not Path(directory).is_dir():
+        raise CLIError(f"--store {directory} is a file: give a directory (it is created when missing)")
+    try:
+        return Store(directory=directory, engine=engine)
+    except OSError as e:  # not creatable, not writable, or locked by another process (a running serve)
+        raise CLIError(f"cannot open the store in {directory}: {e.strerror or e}") from None
+
+
 def _open(scene_files: list[str], store_dir: str | None = None, with_engine: bool = True):
     """A store (and engine) with the scene files loaded, each into the scene named by its base name."""
     from affordkb.kb.engine import shared_engine
-    from affordkb.kb.store import Store
 
     engine = shared_engine() if with_engine else None
-    store = Store(directory=store_dir, engine=engine)
+    store = _store(store_dir, engine)
     reports = [store.load(_scene_id(f), path=f, replace=True) for f in scene_files]
     return store, engine, reports
 
@@ -102,9 +117,7 @@ def _jsonable(v):
 
 # ---------------------------------------------------------------------- commands
 def cmd_load(args) -> int:
-    from affordkb.kb.store import Store
-
-    store = Store(directory=args.store, engine=None)
+    store = _store(args.store)
     for f in args.files:
         report = store.load(args.scene or _scene_id(f), path=f, replace=not args.merge)
         print(f"loaded {f}: {report.added} triples, valid")
@@ -116,11 +129,27 @@ def cmd_load(args) -> int:
 
 
 def cmd_query(args) -> int:
-    from affordkb.kb.explain import render_proof
-
     store, engine, _ = _open(args.scene, store_dir=args.store)
     scene = args.scope or (_scene_id(args.scene[0]) if len(args.scene) == 1 else None)
     goal = args.goal.strip().rstrip(".")
+    # A bad goal is the user's error. The engine reports what Prolog refuses (syntax, limits) as QueryError;
+    # what Python cannot take of an answer is caught here, should the engine pass it on.
+    try:
+        return _query(engine, goal, scene, args)
+    except RecursionError:  # json.loads and the printers recurse once per level of the term
+        raise CLIError("an answer is nested too deeply for Python to decode: ask for part of it (arg/3) or for "
+                       "its text (format(atom(A), '~q', [X]))") from None
+    except ValueError as e:
+        if "integer string conversion" not in str(e):
+            raise
+        # Python's int limit is process-wide (sys.set_int_max_str_digits): we report it, not raise it.
+        raise CLIError(f"an answer holds an integer of more than {sys.get_int_max_str_digits()} digits, more "
+                       "than Python converts: ask for its text (format(atom(A), '~d', [X]))") from None
+
+
+def _query(engine, goal: str, scene: str | None, args) -> int:
+    from affordkb.kb.explain import render_proof
+
     if args.explain:
         answers = engine.query(f"explain(({goal}), Proof__)", scene=scene, limit=args.limit, time_limit=args.timeout)
         for i, row in enumerate(answers.rows, 1):
@@ -142,9 +171,7 @@ def _show(v):
 
 
 def cmd_export(args) -> int:
-    from affordkb.kb.store import Store
-
-    store = Store(directory=args.store, engine=None)
+    store = _store(args.store)
     out = []
     for item in args.scenes:
         if Path(item).is_file():
@@ -339,13 +366,14 @@ endpoints (details and schemas at /docs, the spec at /openapi.json):
   GET    /scenes/ID               Turtle, JSON-LD or N-Triples, by Accept
   PATCH  /scenes/ID               {"add": RDF, "remove": RDF, "format": "turtle"}, one validated transaction
   DELETE /scenes/ID
-  POST   /scenes/ID/query         {"goal", "limit", "timeout_ms"}: sandboxed (library(sandbox)), answers as JSON
+  POST   /scenes/ID/query         {"goal", "limit", "timeout_ms"}: sandboxed (an allow-list), answers as JSON
   POST   /scenes/ID/plan          {"task", "object"} or {"instruction"}, "method": a GraspPlan (built-in scenes)
   GET    /scenes/ID/risk          collision-risk edges and gripped objects
   GET    /scenes/ID/replan        replan_needed/2: must the robot replan?
 Errors are application/problem+json naming the part of the request at fault. With a token, every write,
-query and plan needs `Authorization: Bearer T`; reads do not. Limits (body size, query time, inferences,
-answers, text and stack sizes) are in src/affordkb/api/limits.json."""
+query and plan needs `Authorization: Bearer T`; reads do not. Requests must name this server in Host
+(--allowed-host). Limits (body size, query time, inferences, answers, text and stack sizes, the engine's
+queue) are in src/affordkb/api/limits.json. The README's "Threat model" says what a client can and cannot do."""
 
 
 def cmd_serve(args) -> int:
@@ -353,10 +381,15 @@ def cmd_serve(args) -> int:
         import uvicorn
 
         from affordkb.api import Limits, Settings, create_app
+        from affordkb.api.hosts import host_names
     except ImportError as e:
         raise CLIError(f"the HTTP service needs the api extra: pip install 'affordkb[api]' ({e})") from None
-    settings = Settings(store=args.store, token=args.token or os.environ.get("AFFORDKB_TOKEN"),
-                        limits=Limits.load(max_body_bytes=args.max_body))
+    hosts = host_names(args.host, args.port, args.allowed_host or ())
+    settings = Settings(store=args.store, token=args.token or os.environ.get("AFFORDKB_TOKEN"), allowed_hosts=hosts,
+                        limits=Limits.load(max_body_bytes=args.max_body, engine_queue_max=args.engine_queue_max))
+    if not args.allowed_host and args.host in ("0.0.0.0", "::"):
+        print("affordkb serve: listening on every address, but answering only Host localhost, 127.0.0.1 and [::1]: "
+              "give this machine's names with --allowed-host NAME", file=sys.stderr, flush=True)
     where = f"on disk in {args.store}" if args.store else "in memory (gone at exit: use --store DIR to keep them)"
     print(f"affordkb serve: http://{args.host}:{args.port}/docs ; scenes {where}; "
           f"{'bearer token required for writes and queries' if settings.token else 'no token'}", flush=True)
@@ -390,6 +423,28 @@ def cmd_bench(args) -> int:
 
 
 # ---------------------------------------------------------------------- parser
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number of at least 1 (0 answers would only ever print `false.`)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be 1 or more, not {text}")
+    return n
+
+
+def positive_seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds above 0 (Prolog stops a goal at once at 0 or less)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not (0.0 < x < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a number of seconds above 0, not {text}")
+    return x
+
+
 EPILOG = """examples:
   affordkb load examples/kitchen.ttl
   affordkb query --scene examples/kitchen.ttl "grasp_part(pouring, mug0, P)"
@@ -403,6 +458,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 "an RDF knowledge base mirrored into SWI-Prolog.",
                                 epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--version", action="version", version=f"affordkb {__version__}")
+    p.add_argument("--debug", action="store_true", help="print the traceback of an internal error (exit status 3)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def add(name, help, func, example):
@@ -431,6 +487,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     sp = add("query", "prove a Prolog goal over the knowledge base and print its answers", cmd_query,
              'affordkb query --scene examples/kitchen.ttl "grasp_part(pouring, mug0, P)"')
+    sp.description += ("\nNot sandboxed: the goal runs with your rights (files, shell), as in the REPL; the HTTP "
+                       "/query is sandboxed.")
     sp.add_argument("goal", metavar="GOAL", help="a Prolog goal; local names such as mug0 work")
     sp.add_argument("--scene", action="append", default=[], metavar="FILE",
                     help="load this scene file first (repeatable); one file scopes the goal to it")
@@ -438,8 +496,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--in", dest="scope", metavar="ID", help="scope the goal to this scene id")
     sp.add_argument("--json", action="store_true", help="print the answers as JSON")
     sp.add_argument("--explain", action="store_true", help="print the proof of each answer")
-    sp.add_argument("--limit", type=int, default=100, help="at most this many answers (default 100)")
-    sp.add_argument("--timeout", type=float, default=5.0, help="seconds before the goal is stopped (default 5)")
+    sp.add_argument("--limit", type=positive_int, default=100,
+                    help="at most this many answers, 1 or more (default 100)")
+    sp.add_argument("--timeout", type=positive_seconds, default=5.0,
+                    help="seconds before the goal is stopped, above 0 (default 5)")
 
     sp = add("repl", "the SWI-Prolog toplevel with the rules and the scene loaded", cmd_repl,
              "affordkb repl --scene examples/kitchen.ttl")
@@ -493,6 +553,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--token", metavar="T", help="require `Authorization: Bearer T` for every write and query "
                     "(default: $AFFORDKB_TOKEN, else none)")
     sp.add_argument("--max-body", type=int, metavar="BYTES", help="largest request body (default: api/limits.json)")
+    sp.add_argument("--allowed-host", action="append", metavar="HOST", help="answer requests whose Host header is "
+                    "HOST (with the port or without; repeatable; '*' for any). Others get 400, which stops DNS "
+                    "rebinding from a web page. Default: the --host address, localhost, 127.0.0.1 and [::1]")
+    sp.add_argument("--engine-queue-max", type=int, metavar="N", help="sandboxed queries that may wait for the "
+                    "Prolog engine; more get 503 with Retry-After (default: api/limits.json)")
     sp.add_argument("--log-level", default="warning", choices=["critical", "error", "warning", "info", "debug"],
                     help="uvicorn's log level (default warning)")
 
@@ -526,9 +591,17 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (KBError, CLIError, FileNotFoundError, LookupError) as e:
         print(f"affordkb {args.command}: error: {e}", file=sys.stderr)
-        return 2
+        return USER_ERROR
     except BrokenPipeError:
         return 0
+    except Exception as e:  # noqa: BLE001 - anything else is our bug: one line, the traceback on request
+        if args.debug:
+            traceback.print_exc()
+        else:
+            what = ": ".join([type(e).__name__, *str(e).strip().splitlines()[:1]])
+            print(f"affordkb {args.command}: internal error: {what} "
+                  f"(run `affordkb --debug {args.command} ...` for the traceback)", file=sys.stderr)
+        return INTERNAL_ERROR
 
 
 if __name__ == "__main__":
