@@ -14,11 +14,11 @@ import statistics
 import time
 
 from affordkb.grasp.collision import CollisionChecker
-from affordkb.grasp.geometry import ObjectGeometry
 from affordkb.grasp.planner import GraspPlanner, PlanSettings
 from affordkb.grasp.sampler import sample_antipodal
 from affordkb.grasp.scores import stability
 from affordkb.pipeline import Pipeline
+from affordkb.sim.poses import object_geometry, scene_geometries
 
 
 def rate(fn, n_items, repeats=5) -> float:
@@ -38,9 +38,9 @@ def main() -> None:
     p = Pipeline("clutter", encoder="lexical")
     p.reset()
     p.perceive(target="mug0")
-    target = ObjectGeometry.from_sim(p.env, "mug0")
+    target = object_geometry(p.env, "mug0")
     t0 = time.perf_counter()
-    checker = CollisionChecker.from_env(p.env, preshape=False)
+    checker = CollisionChecker.from_geometries(scene_geometries(p.env), p.env.layout.table_top, preshape=False)
     build_ms = (time.perf_counter() - t0) * 1e3
     cands = sample_antipodal(target, n=300, seed=0)
     print(f"scene: {len(p.layout.models)} objects; target mug0; scene checker built in {build_ms:.0f} ms "

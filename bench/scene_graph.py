@@ -23,9 +23,9 @@ from affordkb.perception.scene_graph import SceneGraphBuilder
 from affordkb.perception.sources import frame_from_sim
 from affordkb.sim.camera import Cameras
 from affordkb.sim.env import make_env
+from affordkb.sim.params import ROBOT_BASE
 from affordkb.sim.scene import PlacementError, SceneBuilder, clutter_scene
 
-ROBOT_BASE = np.array([-0.56, 0.0, 0.912])
 SMALL = ("Butter", "Can", "Box", "Cup", "Mug", "Bowl", "CookieBox", "Bottle")
 
 

@@ -21,11 +21,16 @@ The grasp planner asserts its candidates as facts, one plan at a time:
   - approach(Plan, Id, v(X, Y, Z)): the direction the hand moves in to grasp.
   - part_outward(Plan, Part, v(X, Y, Z)): for a handle, the direction it sticks out of the body.
 
-The methods the task runs compare differ only in the criteria below, so they share one code path.
+The methods the task runs compare differ only in the criteria method/2 gives them, so they share one code
+path. The methods and their criteria are data, kb/methods.json, which the Python side reads too.
 */
 :- use_module(library(lists), [member/2]).
 :- use_module(library(pairs), [pairs_values/2]).
-:- use_module(library(error), [domain_error/2]).
+:- use_module(library(error),
+              [ domain_error/2,
+                must_be/2
+              ]).
+:- use_module(library(http/json), [json_read_dict/3]).
 :- use_module(graph, [instance_of/2]).
 :- use_module(grasp,
               [ grasp_part/3,
@@ -48,17 +53,44 @@ The methods the task runs compare differ only in the criteria below, so they sha
 %
 %   Handle Part sticks out of its body along Vector, v(X, Y, Z), in Plan.
 
+%   registry_methods(+RulesDir, -Clauses): method/2 clauses from kb/methods.json beside RulesDir; a
+%   method without criteria of its own (its "planner" is another's) makes none.
+registry_methods(Dir, Clauses) :-
+    directory_file_path(Dir, '../kb/methods.json', File),
+    setup_call_cleanup(open(File, read, In, [encoding(utf8)]),
+                       json_read_dict(In, Registry, [value_string_as(atom)]),
+                       close(In)),
+    findall(method(Name, Criteria),
+            ( member(M, Registry.methods),
+              get_dict(criteria, M, C),
+              Name = M.name,
+              criteria(C, Criteria)
+            ),
+            Clauses).
+
+%   criteria(+Dict, -Criteria): {"score": S, "collision": K, "knowledge": B} as method/2's list; a value
+%   out of its domain is an error when this file loads.
+criteria(C, [score(Score), collision(Check)|Knowledge]) :-
+    Score = C.score,
+    must_be(oneof([geom, stable]), Score),
+    Check = C.collision,
+    must_be(oneof([static, path]), Check),
+    must_be(boolean, C.knowledge),
+    (   C.knowledge == true
+    ->  Knowledge = [knowledge]
+    ;   Knowledge = []
+    ).
+
 %!  method(?Method, ?Criteria) is nondet.
 %
-%   Criteria of a planning method: the score it ranks by, the collision check it trusts and whether it
-%   asks the knowledge base.
-method(geometry,  [score(geom),   collision(static)]).            % the GraspGen-style baseline
-method(collision, [score(geom),   collision(path)]).
-method(com,       [score(stable), collision(static)]).
-method(full,      [score(stable), collision(path), knowledge]).
-% Ablations of the full method: one part switched off at a time.
-method(full_no_com,   [score(geom),   collision(path), knowledge]).
-method(full_no_rules, [score(stable), collision(path)]).
+%   Criteria of a planning method: the score it ranks by (score(geom) or score(stable)), the collision
+%   check it trusts (collision(static) or collision(path)) and whether it asks the knowledge base
+%   (knowledge). Method is the name users type and trial rows record, e.g. full or 'full-no-com'. The
+%   clauses are made when this file loads, one per method of kb/methods.json that has criteria of its
+%   own (full-no-monitor plans as full does, so it is none).
+:- prolog_load_context(directory, Dir),
+   registry_methods(Dir, Clauses),
+   compile_aux_clauses(Clauses).
 
 %!  acceptable(+Plan, +Method, +Task, ?Id) is nondet.
 %

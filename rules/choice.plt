@@ -38,6 +38,19 @@ mug(Plan) :-
         ], Facts),
     add_candidates(Plan, Facts).
 
+:- begin_tests(choice_methods).
+
+test(methods_are_those_of_the_registry, Ms == [geometry, collision, com, full, 'full-no-com', 'full-no-rules']) :-
+    findall(M, method(M, _), Ms).
+test(full_criteria, C == [score(stable), collision(path), knowledge]) :-
+    method(full, C).
+test(no_com_ranks_by_geometry, C == [score(geom), collision(path), knowledge]) :-
+    method('full-no-com', C).
+test(geometry_asks_no_knowledge, C == [score(geom), collision(static)]) :-
+    method(geometry, C).
+
+:- end_tests(choice_methods).
+
 :- begin_rdf_tests(choice, t_choice, [setup(mug(p1)), cleanup(drop_plan(p1))]).
 
 test(full_takes_the_handle_from_outside, Id == 2) :-
@@ -53,9 +66,9 @@ test(collision_method_filters_paths, Ids == [1, 3, 2]) :-
 test(com_ranks_by_stability, Ids == [4, 1, 3, 2]) :-
     in_scene(t_choice, ranked(p1, com, pouring, Ids)).
 test(no_rules_ablation_ranks_path_free_by_stability, Ids == [1, 3, 2]) :-
-    in_scene(t_choice, ranked(p1, full_no_rules, pouring, Ids)).
+    in_scene(t_choice, ranked(p1, 'full-no-rules', pouring, Ids)).
 test(no_com_ablation_keeps_the_knowledge, Ids == [2]) :-
-    in_scene(t_choice, ranked(p1, full_no_com, pouring, Ids)).
+    in_scene(t_choice, ranked(p1, 'full-no-com', pouring, Ids)).
 test(rejected_is_not_acceptable) :-
     forall(( method(M, _), between(1, 5, Id) ),
            in_scene(t_choice, ( acceptable(p1, M, pouring, Id) -> \+ rejected(p1, M, pouring, Id, _)

@@ -257,34 +257,29 @@ def kb_demo() -> int:
 
 
 def cmd_scene(args) -> int:
-    import numpy as np
-
     from affordkb.kb.store import knowledge_graph
-    from affordkb.perception.scene_graph import SceneGraphBuilder, SceneWriter
-    from affordkb.perception.sources import frame_from_sim
-    from affordkb.sim.builtin import SCENES, builtin_scene
+    from affordkb.perception.scene_graph import SceneGraphBuilder
+    from affordkb.pipeline import Pipeline
+    from affordkb.sim.builtin import SCENES
+    from affordkb.sim.params import ROBOT_BASE
 
     names = list(SCENES) if args.name == "all" else [args.name]
     unknown = [n for n in names if n not in SCENES]
     if unknown:
         raise CLIError(f"no built-in scene {unknown[0]!r}; scenes: {', '.join(SCENES)}, or all")
     kb = knowledge_graph()
-    builder = SceneGraphBuilder(kb, detector=args.detector, encoder=args.encoder,
-                                robot_base=np.array(ROBOT_BASE))
+    builder = SceneGraphBuilder(kb, detector=args.detector, encoder=args.encoder, robot_base=ROBOT_BASE)
     print(f"perception: detector {builder.detector.name}, grounding encoder {builder.grounder.encoder_name}")
     store, engine, _ = _open([])
     rows = []
     for name in names:
-        from affordkb.sim.camera import Cameras
-        from affordkb.sim.env import make_env
-
-        layout, target = builtin_scene(name, seed=args.seed)
+        p = Pipeline(name, seed=args.seed, engine=engine, store=store, camera=args.camera, size=args.size,
+                     builder=builder)
+        layout = p.layout
         print(f"scene {name}: settling {len(layout.models)} objects and rendering {args.camera} ...", flush=True)
-        env = make_env(layout)
-        env.settle()
-        frame = frame_from_sim(Cameras(env, width=args.size, height=args.size).render(args.camera), time=0.0)
-        graph = builder.build(frame, target=args.target or target)
-        added, _removed = SceneWriter(store, name).write(graph)
+        p.reset()
+        graph = p.perceive(target=args.target or p.target)
+        added, _removed = p.written
         rows.append((name, len(layout.models), len(graph.objects), graph.triplets(), added))
         print(f"\nscene {name} (seed {args.seed}, camera {args.camera}): {len(graph.objects)} objects detected "
               f"of {len(layout.models)}, {graph.triplets()} scene-graph triplets, {added} RDF triples written")
@@ -300,7 +295,7 @@ def cmd_scene(args) -> int:
             out = Path(args.show)
             if len(names) > 1:
                 out = out.with_name(f"{out.stem}-{name}{out.suffix or '.png'}")
-            draw(frame, graph, out, title=f"{name}: {len(graph.objects)} objects, {graph.triplets()} triplets")
+            draw(p.frame, graph, out, title=f"{name}: {len(graph.objects)} objects, {graph.triplets()} triplets")
             print(f"  wrote {out}")
         if args.ttl:
             Path(args.ttl).write_text(store.export(name))
@@ -310,9 +305,6 @@ def cmd_scene(args) -> int:
         for name, n, d, t, a in rows:
             print(f"{name:16} {n:16d} {d:9d} {t:9d} {a:12d}")
     return 0
-
-
-ROBOT_BASE = (-0.56, 0.0, 0.912)  # robosuite's Panda base in the table arena
 
 
 def cmd_plan(args) -> int:

@@ -12,12 +12,13 @@ import pytest  # noqa: E402
 from independent_check import inside as _inside  # noqa: E402
 from independent_check import meets as _meets  # noqa: E402
 
+from affordkb.geometry.object_geometry import ObjectGeometry  # noqa: E402
 from affordkb.grasp.collision import TABLE, CollisionChecker, annotate  # noqa: E402
-from affordkb.grasp.geometry import ObjectGeometry, scene_geometries  # noqa: E402
 from affordkb.grasp.gripper import PandaHand  # noqa: E402
 from affordkb.grasp.sampler import sample_antipodal  # noqa: E402
-from affordkb.sim.objects import make_object  # noqa: E402
-from affordkb.sim.objects.geometry import pose_matrix  # noqa: E402
+from affordkb.objects import make_object  # noqa: E402
+from affordkb.objects.frames import pose_matrix  # noqa: E402
+from affordkb.sim.poses import scene_geometries  # noqa: E402
 
 TABLE_TOP = 0.8
 APPROACH, LIFT = 0.10, 0.30
@@ -179,7 +180,7 @@ def test_clutter_checks_agree_with_the_independent_check(clutter):
     env, layout, geoms = clutter
     target = geoms[layout.target]
     hand = PandaHand.load()
-    chk = CollisionChecker.from_env(env)
+    chk = CollisionChecker.from_geometries(scene_geometries(env), env.layout.table_top)
     cands = sample_antipodal(target, seed=1)
     rng = np.random.default_rng(0)
     picked = [cands[i] for i in rng.choice(len(cands), size=24, replace=False)]

@@ -31,7 +31,7 @@ def pipelines(engine):
 # -- an independent check: triangle meshes (BVH) and hull containment, not the planner's swept Convex ----
 def independent_hits(c, pipeline, approach=0.10, lift=0.30) -> set[str]:
     """The hand opened fully on the way in and closed on the way up, checked against every other object."""
-    from affordkb.grasp.geometry import scene_geometries
+    from affordkb.sim.poses import scene_geometries
 
     hand = PandaHand.load()
     closed = c.width + hand.clearance

@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from affordkb.grasp.geometry import ObjectGeometry
+from affordkb.geometry.object_geometry import ObjectGeometry
 from affordkb.grasp.gripper import PandaHand
 from affordkb.grasp.sampler import sample_antipodal
 from affordkb.grasp.scores import stability
 from affordkb.kb.params import param
-from affordkb.sim.objects import make_object
-from affordkb.sim.objects.geometry import object_facts, pose_matrix, surface_distance
-from affordkb.sim.objects.shapes import yaw_quat
+from affordkb.objects import make_object
+from affordkb.objects.facts import object_facts, surface_distance
+from affordkb.objects.frames import pose_matrix
+from affordkb.objects.shapes import yaw_quat
 
 FRICTION = 0.8
 # The models' round primitives are 16-gons circumscribing the true shape: up to 2 % of a radius away.

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 import pytest
 
-ROBOT_BASE = np.array([-0.56, 0.0, 0.912])  # robosuite's Panda base on the table arena
+from affordkb.sim.params import ROBOT_BASE
 
 
 def stacked(base: str, top: str, how: str = "on", seed: int = 0, top_dims: dict | None = None):
     """A layout with `top` standing on `base` (how="on") or in its interior region (how="in")."""
-    from affordkb.sim.objects import make_object
-    from affordkb.sim.objects.geometry import object_facts
+    from affordkb.objects import make_object
+    from affordkb.objects.facts import object_facts
     from affordkb.sim.scene import Placement, SceneBuilder
 
     b = SceneBuilder(seed=seed)

@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from affordkb.geometry.bodies import body
+from affordkb.geometry.sweeps import swept_volume
 from affordkb.kb.params import param
-from affordkb.perception.risk import body, reach, rho, risk_edges, swept_volume
+from affordkb.perception.risk import reach, rho, risk_edges
 
 
 def box(name, centre, size=(0.06, 0.06, 0.1)):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from affordkb.objects.facts import surface_distance
 from affordkb.sim.camera import Cameras
 from affordkb.sim.env import make_env
-from affordkb.sim.objects.geometry import surface_distance
 from affordkb.sim.scene import clutter_scene, single_object_scene
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from affordkb.objects import categories, category
 from affordkb.sim.env import make_env
-from affordkb.sim.objects import categories, category
 from affordkb.sim.scene import single_object_scene
 from affordkb.sim.skills import hold_action
 

@@ -118,7 +118,7 @@ def _spec(objects: str, init: str, regions: str = "", goal: str = "(And (On a_1 
 
 @needs_sim
 def test_on_a_host_without_regions_stacks_on_its_top():
-    from affordkb.sim.objects.geometry import object_facts
+    from affordkb.objects.facts import object_facts
     from affordkb.tasks.scenes import layout_from_spec
 
     spec = parse_bddl(_spec("a_1 - mug b_1 - cookie_box", "(On b_1 main_table_r) (On a_1 b_1)"))

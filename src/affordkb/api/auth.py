@@ -5,9 +5,10 @@ from __future__ import annotations
 import hmac
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
+from affordkb.api.deps import ServiceDep
 from affordkb.api.problems import Problem
 
 # async: a sync dependency would cost every request a hop through the thread pool.
@@ -18,8 +19,8 @@ _bearer = HTTPBearer(auto_error=False, description="needed when the server runs 
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 
 
-async def require_token(request: Request, cred: Credentials) -> None:
-    token = request.app.state.service.settings.token
+async def require_token(s: ServiceDep, cred: Credentials) -> None:
+    token = s.settings.token
     if token is None:
         return
     if cred is None:

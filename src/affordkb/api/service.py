@@ -1,4 +1,5 @@
-"""What the routers share: the store, the engine, and the simulated scenes that plans need."""
+"""What the routers share: the store, the engine, and the simulated scenes that plans need (and how they are
+simulated, or simulated again after a restart)."""
 
 from __future__ import annotations
 
@@ -127,9 +128,80 @@ class Service:
         os.replace(tmp, self._sims_file)
 
     def require(self, scene: str) -> None:
+        """404 unless the server holds the scene."""
         if scene not in self.ids:
             raise Problem(404, "scene-not-found", "No such scene",
                           f"there is no scene {scene!r}; POST /scenes makes one", scene=scene)
+
+    def require_plannable(self, scene: str) -> None:
+        """404 as require(), then 409 unless the scene was made from a built-in simulated scene (its geometry)."""
+        self.require(scene)
+        if scene not in self.sims and scene not in self.recorded:
+            raise Problem(409, "geometry-needed", "The scene has no geometry",
+                          f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Create the scene "
+                          'from a built-in simulated scene (POST /scenes {"builtin": "clutter", "seed": 0}) to plan '
+                          "in it.", scene=scene)
+
+    @contextmanager
+    def locked(self, scene: str) -> Iterator[None]:
+        """Hold the scene's lock, the scene still there (404 otherwise): a DELETE is wholly before or after."""
+        with self.scene_lock(scene):
+            self.require(scene)
+            yield
+
+    def simulator(self, scene: str) -> SimScene:
+        """The scene's simulator (404, 409 as require_plannable()); simulated again if it was made before a
+        restart. Call it holding the scene's lock."""
+        self.require_plannable(scene)
+        sim = self.sims.get(scene)
+        if sim is None:
+            recorded = self.recorded[scene]
+            sim = self.sims[scene] = self.build_sim(scene, recorded["builtin"], recorded["seed"])
+        return sim
+
+    def simulate(self, scene: str, builtin: str, seed: int) -> None:
+        """Make a new scene from a built-in simulated scene, recorded durably. Call it holding the scene's lock.
+
+        Recorded pending on disk before the store holds any of it: a restart drops a scene the server died building.
+        """
+        self.record(scene, builtin, seed, pending=True)
+        try:
+            self.sims[scene] = self.build_sim(scene, builtin, seed)
+        except BaseException:
+            self.record(scene, None)
+            raise
+        self.record(scene, builtin, seed)
+
+    def build_sim(self, scene: str, builtin: str, seed: int) -> SimScene:
+        """Simulate and perceive a built-in scene into the scene's graph (also to rebuild one after a restart)."""
+        try:
+            from affordkb.pipeline import Pipeline
+            from affordkb.sim.builtin import SCENES, builtin_scene
+        except ImportError as e:
+            raise Problem(501, "no-simulator", "No simulator", f"builtin: this server has no simulator installed "
+                          f"({e}); install affordkb[sim,perception]", part="builtin") from None
+        if builtin not in SCENES:
+            raise Problem(422, "unknown-builtin", "Unknown built-in scene",
+                          f"builtin: no built-in scene {builtin!r}; scenes: {', '.join(SCENES)}", part="builtin")
+        layout, target = builtin_scene(builtin, seed=seed)
+        sim = SimScene(builtin, seed)
+
+        def simulate():
+            p = Pipeline(scene, seed=seed, engine=self.engine, store=self.store, layout=layout, target=target)
+            p.reset()
+            p.perceive()
+            return p
+
+        fresh = not self.store.has_scene(scene)
+        self.store.create(scene)
+        try:
+            sim.pipeline = sim.run(simulate)
+        except Exception:
+            if fresh:
+                self.store.drop(scene)  # a new scene is there whole or not at all
+            sim.close()
+            raise
+        return sim
 
     def close(self) -> None:
         for sim in self.sims.values():

@@ -15,54 +15,14 @@ from dataclasses import dataclass
 
 import fcl
 import numpy as np
-from scipy.spatial import ConvexHull
 
+from affordkb.geometry.object_geometry import ObjectGeometry
+from affordkb.geometry.sweeps import sweep
 from affordkb.grasp.candidate import GraspCandidate
-from affordkb.grasp.geometry import ObjectGeometry, scene_geometries
 from affordkb.grasp.gripper import PandaHand
 
 TABLE = "table"
 PHASES = ("grasp", "approach", "lift")
-# The unit cube's corners in the hand boxes' corner order (see HandPiece).
-_CUBE = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
-# Hull faces of a box swept along a translation, by the signs of the translation in the box's frame:
-# every box with its corners in one order is an affine image of the unit cube, and the swept hull's
-# faces (a zonotope's) depend only on those signs. One qhull call per sign pattern, ever.
-_SWEEP_FACES: dict[tuple[int, int, int], tuple[np.ndarray, int, np.ndarray]] = {}
-
-
-def _sweep_faces(key: tuple[int, int, int]) -> tuple[np.ndarray, int, np.ndarray]:
-    """(indices of the 16 points that are hull vertices, face count, fcl face list) for a sign pattern."""
-    if key not in _SWEEP_FACES:
-        pts = np.vstack([_CUBE, _CUBE + 0.7 * np.array(key, dtype=float)])
-        hull = ConvexHull(pts)
-        used = np.unique(hull.simplices)
-        remap = np.full(len(pts), -1)
-        remap[used] = np.arange(len(used))
-        tri = remap[hull.simplices]
-        faces = np.hstack([np.full((len(tri), 1), 3), tri]).ravel().astype(np.int64)
-        _SWEEP_FACES[key] = (used, len(tri), faces)
-    return _SWEEP_FACES[key]
-
-
-def sweep(corners: np.ndarray, offset: np.ndarray) -> fcl.CollisionObject:
-    """The exact volume a box (corners in the hand boxes' order) sweeps when translated by ``offset``."""
-    edges = corners[[4, 2, 1]] - corners[0]
-    lengths = np.linalg.norm(edges, axis=1)
-    local = (edges @ offset) / lengths**2
-    tol = 1e-9 * (1.0 + np.abs(local).max())
-    key = tuple(int(v) for v in np.sign(np.where(np.abs(local) < tol, 0.0, local)))
-    if sum(k != 0 for k in key) <= 1:  # still, or moving along one of its edges: the sweep is a box
-        rot = edges / lengths[:, None]
-        rot = rot.T if np.linalg.det(rot) > 0 else (rot * np.array([[-1.0], [1.0], [1.0]])).T
-        size = lengths + np.abs(local) * lengths
-        centre = corners.mean(axis=0) + offset / 2
-        return fcl.CollisionObject(fcl.Box(*size), fcl.Transform(rot, centre))
-    used, n_faces, faces = _sweep_faces(key)
-    pts = np.vstack([corners, corners + offset])[used]
-    return fcl.CollisionObject(fcl.Convex(pts, n_faces, faces))
-
-
 @dataclass
 class _Phase:
     """The hand pieces of one phase: each a box at ``start`` corners swept by ``offset`` (zero: static).
@@ -144,11 +104,6 @@ class CollisionChecker:
                         hand: PandaHand | None = None, preshape: bool = True) -> CollisionChecker:
         return cls({n: g.obstacle_pieces() for n, g in geoms.items()}, table_top, hand, preshape,
                    bounds={n: g.bounds for n, g in geoms.items()})
-
-    @classmethod
-    def from_env(cls, env, hand: PandaHand | None = None, preshape: bool = True) -> CollisionChecker:
-        """Every object of an environment where it is now, and its table."""
-        return cls.from_geometries(scene_geometries(env), env.layout.table_top, hand, preshape)
 
     # -- the hand along the path -------------------------------------------------------------------
     def phases(self, candidate: GraspCandidate, approach_distance: float = 0.10, lift_height: float = 0.30,

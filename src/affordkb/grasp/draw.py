@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from affordkb.grasp.geometry import ObjectGeometry
+from affordkb.geometry.object_geometry import ObjectGeometry
 from affordkb.grasp.plan import GraspPlan
 
 

@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from affordkb import paths
+from affordkb.geometry.object_geometry import ObjectGeometry
 from affordkb.grasp.candidate import GraspCandidate
 from affordkb.grasp.collision import CollisionChecker
-from affordkb.grasp.geometry import ObjectGeometry
 from affordkb.grasp.plan import GraspPlan
 from affordkb.grasp.sampler import sample_antipodal
 from affordkb.grasp.scores import stability
@@ -27,7 +28,9 @@ from affordkb.kb.explain import render_proof, show
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
 
-METHODS = ("geometry", "collision", "com", "full", "full_no_com", "full_no_rules")
+# The planning methods (rules/choice.pl's method/2): those of kb/methods.json that have criteria of their own.
+METHODS = tuple(m["name"] for m in json.loads((paths.root() / "kb" / "methods.json").read_text())["methods"]
+                if "criteria" in m)
 _plan_ids = itertools.count(1)
 # A caller's check beyond the planner's own: a candidate -> the names it must not be taken for (none: fine).
 Veto = Callable[[GraspCandidate], list[str]]
@@ -97,19 +100,20 @@ class GraspPlanner:
                     judge(c)
         t["sample_score_check"] = (time.perf_counter() - t0) * 1e3
         t1 = time.perf_counter()
-        obj, task_q = quoted(target.name), quoted(task)  # a task IRI, label or local name: all quoted atoms
+        # A task IRI, label or local name, a method such as full-no-com: all quoted atoms.
+        obj, task_q, method_q = quoted(target.name), quoted(task), quoted(method)
         grasp_parts = [show(r["P"]) for r in self.engine.query(f"grasp_part({task_q}, {obj}, P)", scene=scene)]
         forbidden = [show(r["P"]) for r in self.engine.query(f"forbidden_part({task_q}, {obj}, P)", scene=scene)]
         plan_id = f"plan{next(_plan_ids)}"
         offered = [c for c in candidates if c.id not in flagged]
         self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, offered)))
         try:
-            ids = self.engine.query(f"ranked({plan_id}, {method}, {task_q}, Ids)", scene=scene).rows[0]["Ids"]
-            why = self.engine.query(f"candidate({plan_id}, Id, _, _, _, _), once(rejected({plan_id}, {method}, "
+            ids = self.engine.query(f"ranked({plan_id}, {method_q}, {task_q}, Ids)", scene=scene).rows[0]["Ids"]
+            why = self.engine.query(f"candidate({plan_id}, Id, _, _, _, _), once(rejected({plan_id}, {method_q}, "
                                     f"{task_q}, Id, Why))", scene=scene, limit=10_000).rows
             explanation = ""
             if ids and explain:
-                proof = self.engine.query(f"explain(chosen_grasp({plan_id}, {method}, {task_q}, _), P)",
+                proof = self.engine.query(f"explain(chosen_grasp({plan_id}, {method_q}, {task_q}, _), P)",
                                           scene=scene, limit=1).rows
                 explanation = render_proof(proof[0]["P"]) if proof else ""
                 part = quoted(self.part_iri(target.name, by_id_part(candidates, ids[0])))

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from affordkb.geometry.object_geometry import ObjectGeometry
 from affordkb.grasp.candidate import GraspCandidate
-from affordkb.grasp.geometry import ObjectGeometry
 from affordkb.grasp.gripper import PandaHand
 
 # Pairs closer than this are a sliver or an edge, not something two pads can squeeze (m).

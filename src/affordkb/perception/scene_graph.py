@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from rdflib import RDF, Graph, Literal, URIRef
 
+from affordkb.geometry.bodies import Body, body
+from affordkb.geometry.sweeps import swept_volume
 from affordkb.kb.knowledge import CategoryKnowledge
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
@@ -19,7 +21,7 @@ from affordkb.perception.frame import FrameError, RGBDFrame
 from affordkb.perception.grounding import Grounder
 from affordkb.perception.objects import PerceivedObject, perceive
 from affordkb.perception.relations import Relation, relations
-from affordkb.perception.risk import Body, RiskEdge, body, risk_edges, swept_volume
+from affordkb.perception.risk import RiskEdge, risk_edges
 
 log = logging.getLogger(__name__)
 
@@ -183,6 +185,15 @@ class SceneWriter:
                 tx.add_all(sorted(added))
         self.current = new
         return len(added), len(removed)
+
+    def commit(self, added: list[Triple], removed: list[Triple], source: str) -> None:
+        """Write a change made between frames (the execution monitor's risk edges and grip) as one validated
+        transaction, and keep :attr:`current` what the store holds."""
+        with self.store.transaction(self.scene, source=source) as tx:
+            tx.remove_all(removed)
+            tx.add_all(added)
+        self.current.difference_update(removed)
+        self.current.update(added)
 
     def _stabilise(self, triples: list[Triple]) -> set[Triple]:
         old: dict[tuple, Literal] = {(s, p): o for s, p, o in self.current if p in _NUMERIC or p == AKB.time}

@@ -5,8 +5,8 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-from affordkb.sim.objects import make_object
-from affordkb.sim.objects.geometry import object_facts
+from affordkb.objects import make_object
+from affordkb.objects.facts import object_facts
 from affordkb.sim.scene import Placement, SceneBuilder, SceneLayout, clutter_scene, single_object_scene
 
 

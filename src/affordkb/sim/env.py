@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,8 +10,9 @@ from robosuite.controllers import load_composite_controller_config
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.models.arenas import TableArena
 from robosuite.models.tasks import ManipulationTask
+from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
-from affordkb.sim.objects.mjcf import PartObject
+from affordkb.sim.mjcf import PartObject
 from affordkb.sim.params import SimParams, default_params
 from affordkb.sim.scene import SceneLayout
 
@@ -24,6 +26,66 @@ def absolute_osc_config() -> dict:
     arm["input_type"] = "absolute"
     arm["input_ref_frame"] = "world"
     return cfg
+
+
+class OwnContextRenderer(MjRenderContextOffscreen):
+    """robosuite's offscreen render context, freed in its own GL context.
+
+    GL object names (framebuffers, textures) belong to a context, and robosuite frees a render context's
+    MjrContext in whichever context is current: closing or collecting one environment while another's
+    context was current deleted the other's framebuffers, whose next render read nothing ("the offscreen
+    renderer returned no depth image"). Its EGL context's free() also releases the thread's current context.
+    This one frees in its own context, then makes the one that was current current again.
+    """
+
+    def __del__(self):
+        gl_ctx = getattr(self, "gl_ctx", None)
+        previous = _current_egl()
+        if previous is not None and _egl_handle(gl_ctx) == previous[3].address:
+            previous = None  # ours was current: nothing to restore once it is gone
+        try:
+            if gl_ctx is not None:
+                gl_ctx.make_current()
+        except Exception:  # noqa: BLE001 - current on another thread, or gone: robosuite frees as it always did
+            pass
+        try:
+            super().__del__()
+        finally:
+            if previous is not None:
+                _make_egl_current(previous)
+
+    def update_offscreen_size(self, width, height):
+        self.gl_ctx.make_current()  # frees the MjrContext and makes a new one: in ours, not whichever is current
+        super().update_offscreen_size(width, height)
+
+
+def _current_egl():
+    """The thread's current EGL (display, draw, read, context), or None: none is, or the backend is not EGL.
+
+    Only EGL says portably which context is current. With OSMesa or GLFW the closing environment still frees
+    in its own context, but leaves none current; Cameras makes its own current before every render anyway.
+    """
+    if os.environ.get("MUJOCO_GL", "").lower() != "egl":
+        return None
+    from mujoco.egl import egl_ext as EGL
+
+    ctx = EGL.eglGetCurrentContext()
+    if not ctx:
+        return None
+    surface = EGL.eglGetCurrentSurface
+    return EGL.eglGetCurrentDisplay(), surface(EGL.EGL_DRAW), surface(EGL.EGL_READ), ctx
+
+
+def _egl_handle(gl_ctx) -> int | None:
+    ctx = getattr(gl_ctx, "_context", None)
+    return getattr(ctx, "address", None) if ctx else None
+
+
+def _make_egl_current(previous) -> None:
+    from mujoco.egl import egl_ext as EGL
+
+    display, draw, read, ctx = previous
+    EGL.eglMakeCurrent(display, draw, read, ctx)
 
 
 @dataclass(frozen=True)
@@ -133,6 +195,9 @@ class AffordEnv(ManipulationEnv):
             self.geom_to_part[gid] = lab.part_id
 
     def _reset_internal(self) -> None:
+        if self.has_offscreen_renderer and self.sim._render_context_offscreen is None:
+            # robosuite would make a plain MjRenderContextOffscreen here; ours frees itself safely.
+            OwnContextRenderer(self.sim, device_id=self.render_gpu_device_id)
         super()._reset_internal()
         for pl in self.layout.placements:
             obj = self.objects[pl.name]

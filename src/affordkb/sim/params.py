@@ -1,7 +1,9 @@
 """Simulation parameters kept as data (``params.json``), loaded into dataclasses.
 
-Contact settings, materials, control gains and measurement thresholds live in one JSON file so that
-every results table can state them and a run can override them without touching code.
+Contact settings, the simulator's side of the object variants, table regions, control gains and measurement
+thresholds live in one JSON file so that every results table can state them and a run can override them
+without touching code. The materials objects are made of are the objects' own data
+(:mod:`affordkb.objects.materials`).
 """
 
 from __future__ import annotations
@@ -11,7 +13,10 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 PARAMS_FILE = Path(__file__).with_name("params.json")
+ROBOT_BASE = np.array([-0.56, 0.0, 0.912])  # robosuite's Panda base in the table arena (world frame, m)
 
 
 @dataclass(frozen=True)
@@ -25,16 +30,6 @@ class ContactParams:
     solref: tuple[float, ...] = (0.02, 1.0)
     solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
     margin: float = 0.0
-
-
-@dataclass(frozen=True)
-class Material:
-    """A part's material: density (kg/m^3), sliding friction and colour."""
-
-    name: str
-    density: float
-    friction: float
-    rgba: tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -89,7 +84,6 @@ class SimParams:
     """All simulation parameters."""
 
     contact: ContactParams = field(default_factory=ContactParams)
-    materials: dict[str, Material] = field(default_factory=dict)
     variants: dict[str, dict[str, float]] = field(default_factory=dict)
     table: TableParams = field(default_factory=TableParams)
     scene: SceneParams = field(default_factory=SceneParams)
@@ -104,12 +98,6 @@ class SimParams:
         except KeyError:
             raise KeyError(f"unknown table region {name!r}; known: {sorted(self.regions)}") from None
 
-    def material(self, name: str) -> Material:
-        try:
-            return self.materials[name]
-        except KeyError:
-            raise KeyError(f"unknown material {name!r}; known: {sorted(self.materials)}") from None
-
 
 def _tuples(d: dict) -> dict:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if not k.startswith("_")}
@@ -118,12 +106,8 @@ def _tuples(d: dict) -> dict:
 def load_params(path: Path | str = PARAMS_FILE) -> SimParams:
     """Reads a parameters file (the packaged ``params.json`` by default)."""
     raw = json.loads(Path(path).read_text())
-    materials = {
-        n: Material(name=n, **_tuples(m)) for n, m in raw.get("materials", {}).items() if not n.startswith("_")
-    }
     return SimParams(
         contact=ContactParams(**_tuples(raw.get("contact", {}))),
-        materials=materials,
         variants={n: v for n, v in raw.get("variants", {}).items() if not n.startswith("_")},
         table=TableParams(**_tuples(raw.get("table", {}))),
         scene=SceneParams(**_tuples(raw.get("scene", {}))),  # arm_keepout stays a dict

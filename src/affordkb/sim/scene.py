@@ -11,9 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from affordkb.sim.objects import ObjectModel, categories, category, make_object
-from affordkb.sim.objects.geometry import body_transform, object_facts
-from affordkb.sim.objects.shapes import yaw_quat
+from affordkb.objects import ObjectModel, categories, category, make_object
+from affordkb.objects.facts import object_facts
+from affordkb.objects.frames import body_transform
+from affordkb.objects.shapes import yaw_quat
 from affordkb.sim.params import SimParams, default_params
 
 Vec3 = tuple[float, float, float]
@@ -80,11 +81,11 @@ class SceneLayout:
                            "objects": objects}, indent=1)
 
     @classmethod
-    def from_json(cls, text: str, params: SimParams | None = None) -> SceneLayout:
+    def from_json(cls, text: str) -> SceneLayout:
         raw = json.loads(text)
         models, placements = [], []
         for o in raw["objects"]:
-            models.append(make_object(o["category"], o["name"], dims=o["dims"], variant=o["variant"], params=params,
+            models.append(make_object(o["category"], o["name"], dims=o["dims"], variant=o["variant"],
                                       friction_scale=o["friction_scale"], density_scale=o["density_scale"]))
             placements.append(Placement(o["name"], tuple(o["pos"]), tuple(o["quat"]), o["support"]))
         return cls(seed=raw["seed"], models=tuple(models), placements=tuple(placements), target=raw["target"],
@@ -150,7 +151,7 @@ class SceneBuilder:
             r = self.params.scene.randomize
             scales = {"friction_scale": float(self.rng.uniform(*r["friction"])),
                       "density_scale": float(self.rng.uniform(*r["density"]))}
-        return make_object(cat, name, rng=self.rng, dims=dims, variant=variant, params=self.params, **scales)
+        return make_object(cat, name, rng=self.rng, dims=dims, variant=variant, **scales)
 
     def _name(self, cat: str, name: str | None) -> str:
         if name is not None:

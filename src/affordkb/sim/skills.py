@@ -132,6 +132,20 @@ class Skills:
         d = self.env.sim.data
         return Pose(d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy())
 
+    @property
+    def command(self) -> Pose:
+        """The pose last commanded (where the arm is going; the measured pose lags it)."""
+        return self._cmd
+
+    @property
+    def control_freq(self) -> float:
+        """Control steps per second of the environment."""
+        return self.env.control_freq
+
+    def holds(self, obj: str) -> bool:
+        """Both finger pads touch ``obj`` (robosuite's grasp check)."""
+        return measure.grasp_held(self.env, obj)
+
     def resync(self) -> None:
         """Takes the measured pose as the commanded one (after an external reset)."""
         self._cmd = self.current_pose()
@@ -284,9 +298,11 @@ class Skills:
         h = self.p.lift_height if height is None else height
         return self._carry(self._cmd.shifted((0, 0, h)), obj, "lift")
 
-    def transport(self, target: Pose, obj: str | None = None) -> Outcome:
-        """Carries the held object to a gripper pose."""
-        return self._carry(target, obj, "transport")
+    def transport(self, target: Pose, obj: str | None = None, *, skill: str = "transport",
+                  speed: float = 0.6) -> Outcome:
+        """Carries the held object to a gripper pose (at ``speed``, a fraction of the maximum speeds),
+        failing with LOST_GRASP if it leaves the hand; ``skill`` is the name reported to the callback."""
+        return self._carry(target, obj, skill, speed=speed)
 
     def place(self, target: Pose, obj: str | None = None, above: float = 0.05) -> Outcome:
         """Carries over the target gripper pose at the current height, down to ``above`` it, lowers onto it
@@ -340,7 +356,7 @@ class Skills:
         """Where in a host's region to set an object down: of a grid of spots where its footprint fits, the
         one farthest from what else stands over the region (a basket's handle arching over the middle,
         objects put in before). World position on the region's floor."""
-        from affordkb.sim.objects.geometry import object_facts
+        from affordkb.objects.facts import object_facts
 
         env = self.env
         t = env.body_pose_matrix(host, reg.body)

@@ -549,14 +549,14 @@ def known_tasks() -> dict[str, str]:
 
 @lru_cache(maxsize=1)
 def _variants() -> tuple[str, ...]:
-    from affordkb.sim.objects.registry import VARIANTS
+    from affordkb.objects.registry import VARIANTS
 
     return tuple(v for v in VARIANTS if v)
 
 
 @lru_cache(maxsize=1)
 def _part_classes() -> dict[str, str]:
-    from affordkb.sim.objects.model import PART_CLASSES
+    from affordkb.objects.model import PART_CLASSES
 
     return {p.lower(): p for p in PART_CLASSES}
 

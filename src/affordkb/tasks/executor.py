@@ -27,7 +27,7 @@ class WorkerContext:
         from affordkb.kb.engine import shared_engine
         from affordkb.kb.store import Store, knowledge_graph
         from affordkb.perception.scene_graph import SceneGraphBuilder
-        from affordkb.pipeline import ROBOT_BASE
+        from affordkb.sim.params import ROBOT_BASE
 
         self.engine = shared_engine()
         self.store = Store(engine=self.engine)
@@ -290,11 +290,11 @@ class _Rebased:
 def make_disturbances(names, env, obj: str, seed: int, grasp=None) -> list:
     """The disturbances a trial asked for, drawn from its seed: every method gets the same noise, arm error
     and push time. The push shoves the neighbour that can get there soonest into the open fingers' path
-    to the method's own planned grasp (sim.disturb.push_into_path), or, when none can, the nearest
+    to the method's own planned grasp (execution.disturbances.push_into_path), or, when none can, the nearest
     neighbour toward the object."""
     import numpy as np
 
-    from affordkb.sim.disturb import ArmError, PoseNoise, Push, push_into_path
+    from affordkb.execution.disturbances import ArmError, PoseNoise, Push, push_into_path
 
     d = PARAMS["disturb"]
     rng = np.random.default_rng(seed)
@@ -449,7 +449,7 @@ def _top_centre(env, host: str):
     """The point on top of a support where a placed object's bottom centre goes."""
     import numpy as np
 
-    from affordkb.sim.objects.geometry import object_facts
+    from affordkb.objects.facts import object_facts
 
     facts = object_facts(env.objects[host].model)
     t = env.object_pose_matrix(host)

@@ -2,11 +2,17 @@
 
 A method is a planner criterion set (rules/choice.pl's method/2) plus whether the execution monitor
 runs. Baselines are the paper's Table III rows; ablations switch one part of the full method off.
+The list is kb/methods.json, which the rules read too: a name here is the name rules/choice.pl and the
+grasp planner know, and the name trial rows record (runs/*/trials.jsonl).
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
+
+from affordkb import paths
 
 
 @dataclass(frozen=True)
@@ -19,18 +25,26 @@ class Method:
     title: str          # what the reports call it
 
 
-METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("geometry", "geometry", False, "Geometry-only"),
-    Method("collision", "collision", False, "With collision check"),
-    Method("com", "com", False, "With CoM optimization"),
-    Method("full", "full", True, "Ours (full)"),
-    Method("full-no-monitor", "full", False, "Ours without the execution monitor"),
-    Method("full-no-com", "full_no_com", True, "Ours without the CoM term"),
-    Method("full-no-rules", "full_no_rules", True, "Ours without knowledge rules"),
-)}
+REGISTRY = paths.root() / "kb" / "methods.json"
 
-# What `--ablate PART` adds to a run.
-ABLATIONS = {"monitor": "full-no-monitor", "com": "full-no-com", "rules": "full-no-rules"}
+
+def load_methods(path: Path = REGISTRY) -> tuple[dict[str, Method], dict[str, str]]:
+    """The registry's methods by name, in its order, and its ablations (`--ablate PART` -> method name).
+
+    A method with criteria of its own plans as itself; one with "planner" plans as that method does.
+    """
+    entries = json.loads(path.read_text())["methods"]
+    planning = {e["name"] for e in entries if "criteria" in e}  # rules/choice.pl's method/2
+    methods: dict[str, Method] = {}
+    for e in entries:
+        planner = e.get("planner", e["name"])
+        if planner not in planning:
+            raise ValueError(f"{path}: method {e['name']!r} plans as {planner!r}, which has no criteria")
+        methods[e["name"]] = Method(e["name"], planner, bool(e["monitor"]), e["title"])
+    return methods, {e["ablates"]: e["name"] for e in entries if "ablates" in e}
+
+
+METHODS, ABLATIONS = load_methods()
 
 
 def resolve_methods(names: list[str], ablate: list[str] = ()) -> list[Method]:

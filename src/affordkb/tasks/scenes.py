@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from affordkb.sim.objects import category, make_object
-from affordkb.sim.objects.geometry import object_facts
+from affordkb.objects import category, make_object
+from affordkb.objects.facts import object_facts
 from affordkb.sim.params import SimParams, default_params
 from affordkb.sim.scene import Placement, PlacementError, SceneBuilder, SceneLayout
 from affordkb.tasks.bddl import Region, TaskSpec
@@ -326,7 +326,7 @@ class _Layout:
                 scales = {"friction_scale": float(self.rng.uniform(*r["friction"])),
                           "density_scale": float(self.rng.uniform(*r["density"]))}
             model = make_object(self.cats[bddl], name, rng=self.rng, variant=self.spec.variants.get(bddl, ""),
-                                params=self.params, **scales)
+                                **scales)
             top = hp.pos[2] + object_facts(hm).bbox_hi[2]
             pos = (hp.pos[0], hp.pos[1], top - object_facts(model).bbox_lo[2] + self.params.scene.drop_height)
             layout = dataclasses.replace(layout, models=layout.models + (model,),

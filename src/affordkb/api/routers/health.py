@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
+
+from affordkb.api.deps import ServiceDep
 
 router = APIRouter(tags=["health"])
 
 
 @router.get("/health", summary="Liveness: the server and its Prolog engine answer")
-def health(request: Request) -> dict:
-    service = request.app.state.service
+def health(service: ServiceDep) -> dict:
     prolog = bool(service.engine.query("true", limit=1, time_limit=1.0))
     try:
         from affordkb.sim.builtin import SCENES

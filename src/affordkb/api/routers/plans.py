@@ -6,12 +6,12 @@ need, so it cannot be planned in: the answer says so (409) rather than inventing
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends
 
 from affordkb.api.auth import require_token
-from affordkb.api.models import BuiltinIn, PlanIn
+from affordkb.api.deps import PlannableSceneDep, ServiceDep
+from affordkb.api.models import PlanIn
 from affordkb.api.problems import Problem, problem_responses
-from affordkb.api.routers.scenes import SceneId, build_sim
 
 router = APIRouter(prefix="/scenes", tags=["plans"])
 
@@ -41,21 +41,11 @@ def _task_object(sim, body: PlanIn) -> tuple[str, str]:
                          '"pour with the mug". Only scenes created from a built-in simulated scene '
                          '({"builtin": ...}) have the geometry a plan needs; others answer 409.',
              responses=problem_responses(401, 404, 409, 413, 422), dependencies=[Depends(require_token)])
-def plan(request: Request, body: PlanIn, scene: str = SceneId) -> dict:
-    s = request.app.state.service
+def plan(body: PlanIn, s: ServiceDep, scene: PlannableSceneDep) -> dict:
     # The whole plan holds the scene's lock: its perception writes into the scene, and a DELETE that came
     # first has closed the simulator, so the plan finds no scene (404) rather than a closed simulator.
     with s.scene_lock(scene):
-        s.require(scene)
-        sim = s.sims.get(scene)
-        recorded = s.recorded.get(scene)
-        if sim is None and recorded is not None:  # made from a built-in scene before a restart: simulate it again
-            sim = s.sims[scene] = build_sim(s, scene, BuiltinIn(**recorded))
-        if sim is None:
-            raise Problem(409, "geometry-needed", "The scene has no geometry",
-                          f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Create the scene "
-                          'from a built-in simulated scene (POST /scenes {"builtin": "clutter", "seed": 0}) to plan '
-                          "in it.", scene=scene)
+        sim = s.simulator(scene)  # checked again (404, 409) under the lock; simulated again after a restart
         return sim.run(_plan, sim, scene, body, s.limits.plan_top)
 
 

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import asyncio
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends
 from fastapi.responses import JSONResponse
 
 from affordkb.api.answers import answers_json
 from affordkb.api.auth import require_token
+from affordkb.api.deps import SceneDep, ServiceDep
 from affordkb.api.kb_problems import kb_problem
 from affordkb.api.models import QueryIn, QueryOut
 from affordkb.api.problems import Problem, problem_responses
-from affordkb.api.routers.scenes import SceneId
 from affordkb.kb.errors import EngineBusy, KBError, QueryError
 
 router = APIRouter(prefix="/scenes", tags=["queries"])
@@ -26,10 +26,8 @@ router = APIRouter(prefix="/scenes", tags=["queries"])
                          "past its time, inference or memory limit is stopped (422).",
              response_model=QueryOut, responses=problem_responses(400, 401, 403, 404, 413, 422, 503, 504),
              dependencies=[Depends(require_token)])
-async def query(request: Request, body: QueryIn, scene: str = SceneId) -> JSONResponse:
-    s = request.app.state.service
+async def query(body: QueryIn, s: ServiceDep, scene: SceneDep) -> JSONResponse:
     lim = s.limits
-    s.require(scene)
     if len(body.goal) > lim.max_goal_chars:
         raise Problem(413, "goal-too-long", "Goal too long",
                       f"goal: {len(body.goal)} characters; at most {lim.max_goal_chars}", part="goal")

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 
 from affordkb.api.answers import json_value
+from affordkb.api.deps import SceneDep, ServiceDep
 from affordkb.api.models import ReplanOut, RiskEdgeOut, RiskOut
 from affordkb.api.problems import problem_responses
-from affordkb.api.routers.scenes import SceneId
 from affordkb.kb.explain import show
 
 router = APIRouter(prefix="/scenes", tags=["risk"])
@@ -15,9 +15,7 @@ router = APIRouter(prefix="/scenes", tags=["risk"])
 
 @router.get("/{scene}/risk", summary="The current collision-risk edges and the gripped objects",
             responses=problem_responses(404))
-def risk(request: Request, scene: str = SceneId) -> RiskOut:
-    s = request.app.state.service
-    s.require(scene)
+def risk(s: ServiceDep, scene: SceneDep) -> RiskOut:
     edges = s.engine.query("collision_risk(S, T, R)", scene=scene, limit=s.limits.query_answers_max)
     held = s.engine.query("gripped(O)", scene=scene, limit=s.limits.query_answers_max)
     return RiskOut(id=scene, edges=[RiskEdgeOut(source=show(r["S"]), target=show(r["T"]), risk=float(r["R"]))
@@ -30,9 +28,7 @@ def risk(request: Request, scene: str = SceneId) -> RiskOut:
                         "akb:collisionThreshold, else tau_coll); each reason names the target, the risk and the "
                         "threshold.",
             responses=problem_responses(404))
-def replan(request: Request, scene: str = SceneId) -> ReplanOut:
-    s = request.app.state.service
-    s.require(scene)
+def replan(s: ServiceDep, scene: SceneDep) -> ReplanOut:
     rows = s.engine.query("replan_needed(O, Why)", scene=scene, limit=s.limits.query_answers_max).rows
     reasons = []
     for r in rows:

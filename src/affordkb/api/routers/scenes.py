@@ -5,21 +5,21 @@ from __future__ import annotations
 import json
 import uuid
 
-from fastapi import APIRouter, Depends, Path, Query, Request, Response
+from fastapi import APIRouter, Depends, Query, Request, Response
 from pydantic import ValidationError as PydanticError
 from starlette.concurrency import run_in_threadpool
 
 from affordkb.api.auth import require_token
+from affordkb.api.deps import SceneDep, ServiceDep
 from affordkb.api.kb_problems import kb_problem
 from affordkb.api.models import SCENE_ID, BuiltinIn, PatchIn, PatchOut, SceneCreated, SceneGraphIn, SceneInfo
 from affordkb.api.problems import Problem, problem_responses
 from affordkb.api.scene_input import EXPORT_MEDIA, RDF_MEDIA, media_type, scene_graph_triples
-from affordkb.api.service import Service, SimScene
+from affordkb.api.service import Service
 from affordkb.kb.errors import KBError
 from affordkb.kb.store import Transaction, parse_rdf
 
 router = APIRouter(prefix="/scenes", tags=["scenes"])
-SceneId = Path(pattern=SCENE_ID, description="the scene's id", examples=["kitchen"])
 NewId = Query(None, pattern=SCENE_ID, description="the id to give the scene (default: a new one)")
 
 _CREATE_BODY = {
@@ -32,10 +32,6 @@ _CREATE_BODY = {
                                                   {"$ref": "#/components/schemas/BuiltinIn"}]}},
     },
 }
-
-
-def _service(request: Request) -> Service:
-    return request.app.state.service
 
 
 def _json_body(raw: bytes):
@@ -54,8 +50,7 @@ def _invalid(e: PydanticError | ValueError) -> Problem:
 
 
 @router.get("", summary="The scenes the server holds")
-def list_scenes(request: Request) -> list[SceneInfo]:
-    s = _service(request)
+def list_scenes(s: ServiceDep) -> list[SceneInfo]:
     # The ids GET /scenes/{id} answers for: a built-in scene being simulated is in the store but not yet here.
     return [SceneInfo(id=i, triples=s.store.size(i), plannable=i in s.sims or i in s.recorded)
             for i in sorted(s.ids)]
@@ -69,12 +64,12 @@ def list_scenes(request: Request) -> list[SceneInfo]:
                          "stored if any triple is wrong.",
              openapi_extra={"requestBody": _CREATE_BODY},
              responses=problem_responses(400, 401, 409, 413, 415, 422), dependencies=[Depends(require_token)])
-async def create_scene(request: Request, response: Response, id: str | None = NewId) -> SceneCreated:
+async def create_scene(request: Request, response: Response, s: ServiceDep, id: str | None = NewId) -> SceneCreated:
     raw = await request.body()
     kind = media_type(request.headers.get("content-type"))
     scene = id or f"s{uuid.uuid4().hex[:12]}"
     # Parsing, the store and the simulator block: off the event loop, which keeps answering queries meanwhile.
-    return await run_in_threadpool(_create_from_body, _service(request), scene, kind, raw, response)
+    return await run_in_threadpool(_create_from_body, s, scene, kind, raw, response)
 
 
 def _create_from_body(s: Service, scene: str, kind: str, raw: bytes, response: Response) -> SceneCreated:
@@ -112,7 +107,7 @@ def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response
             raise Problem(409, "scene-exists", "Scene exists", f"id: a scene {scene!r} exists already; PATCH or "
                           "DELETE it", part="id", scene=scene)
         if builtin is not None:
-            _create_sim(s, scene, builtin)
+            s.simulate(scene, builtin.builtin, builtin.seed)
         else:
             try:
                 s.store.replace(scene, triples, source="body")
@@ -123,55 +118,10 @@ def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response
     return SceneCreated(id=scene, triples=s.store.size(scene), plannable=scene in s.sims)
 
 
-def _create_sim(s: Service, scene: str, b: BuiltinIn) -> None:
-    # Pending on disk before the store holds any of it: a restart drops a scene the server died building.
-    s.record(scene, b.builtin, b.seed, pending=True)
-    try:
-        s.sims[scene] = build_sim(s, scene, b)
-    except BaseException:
-        s.record(scene, None)
-        raise
-    s.record(scene, b.builtin, b.seed)
-
-
-def build_sim(s: Service, scene: str, b: BuiltinIn) -> SimScene:
-    """Simulate and perceive a built-in scene into the scene's graph (also to rebuild one after a restart)."""
-    try:
-        from affordkb.pipeline import Pipeline
-        from affordkb.sim.builtin import SCENES, builtin_scene
-    except ImportError as e:
-        raise Problem(501, "no-simulator", "No simulator", f"builtin: this server has no simulator installed ({e}); "
-                      "install affordkb[sim,perception]", part="builtin") from None
-    if b.builtin not in SCENES:
-        raise Problem(422, "unknown-builtin", "Unknown built-in scene",
-                      f"builtin: no built-in scene {b.builtin!r}; scenes: {', '.join(SCENES)}", part="builtin")
-    layout, target = builtin_scene(b.builtin, seed=b.seed)
-    sim = SimScene(b.builtin, b.seed)
-
-    def simulate():
-        p = Pipeline(scene, seed=b.seed, engine=s.engine, store=s.store, layout=layout, target=target)
-        p.reset()
-        p.perceive()
-        return p
-
-    fresh = not s.store.has_scene(scene)
-    s.store.create(scene)
-    try:
-        sim.pipeline = sim.run(simulate)
-    except Exception:
-        if fresh:
-            s.store.drop(scene)  # a new scene is there whole or not at all
-        sim.close()
-        raise
-    return sim
-
-
 @router.get("/{scene}", summary="A scene's triples, as Turtle, JSON-LD or N-Triples by Accept",
             responses={200: {"content": {m: {"schema": {"type": "string"}} for m in EXPORT_MEDIA}},
                        **problem_responses(404, 406)})
-def get_scene(request: Request, scene: str = SceneId) -> Response:
-    s = _service(request)
-    s.require(scene)
+def get_scene(request: Request, s: ServiceDep, scene: SceneDep) -> Response:
     accept = [media_type(a) for a in request.headers.get("accept", "text/turtle").split(",")]
     for a in accept:
         if a in EXPORT_MEDIA or a in ("*/*", "text/*", "application/*", ""):
@@ -185,9 +135,8 @@ def get_scene(request: Request, scene: str = SceneId) -> Response:
               description="For example a control step's collision-risk updates: remove the old riskScore, add the "
                           "new. Nothing changes if any triple is wrong.",
               responses=problem_responses(400, 401, 404, 413, 422), dependencies=[Depends(require_token)])
-def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchOut:
-    s = _service(request)
-    s.require(scene)  # early, before parsing; again under the scene's lock below
+def patch_scene(body: PatchIn, s: ServiceDep, scene: SceneDep) -> PatchOut:
+    # The scene is checked on arrival (SceneDep), before parsing; again under the scene's lock below.
     tx = Transaction(scene)
     for part, text, put in (("add", body.add, tx.add_all), ("remove", body.remove, tx.remove_all)):
         if text.strip():
@@ -199,8 +148,7 @@ def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchO
                 raise Problem(400, "rdf-syntax", "RDF syntax error", f"{part}: cannot read it as {body.format}: {e}",
                               part=part) from None
     # The check and the commit under the scene's lock: a DELETE is either wholly before (404) or after.
-    with s.scene_lock(scene):
-        s.require(scene)
+    with s.locked(scene):
         try:
             report = s.store.commit(tx, source="PATCH body")
         except KBError as e:
@@ -210,10 +158,8 @@ def patch_scene(request: Request, body: PatchIn, scene: str = SceneId) -> PatchO
 
 @router.delete("/{scene}", status_code=204, summary="Delete a scene",
                responses=problem_responses(401, 404), dependencies=[Depends(require_token)])
-def delete_scene(request: Request, scene: str = SceneId) -> Response:
-    s = _service(request)
-    with s.lock, s.scene_lock(scene):
-        s.require(scene)
+def delete_scene(s: ServiceDep, scene: SceneDep) -> Response:
+    with s.lock, s.locked(scene):  # checked again under the locks: a concurrent DELETE or PATCH is before or after
         sim = s.sims.pop(scene, None)
         try:
             if sim is not None:  # first: a plan still running on the simulator's thread writes its perception

@@ -1,6 +1,7 @@
-"""An object's grasp geometry in the world frame: convex pieces grouped by part, and its centre of mass.
+"""An object's geometry in the world frame: convex pieces grouped by part, and its centre of mass.
 
-Built from a simulated model at its current pose, or from a perceived point cloud (one hull per part).
+Built from an object model at a pose (``affordkb.objects``; the simulator's adapter places it where the
+simulated object is: ``affordkb.sim.poses``), or from a perceived point cloud (one hull per part).
 Lines are cut against the convex pieces exactly (each piece is an intersection of half-spaces), which
 is what the antipodal sampler casts its rays with: trimesh's ray engine needs rtree or embree, which
 this project does not depend on, and on convex pieces the clip is exact and far faster.
@@ -9,14 +10,13 @@ this project does not depend on, and on convex pieces the clip is exact and far 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import fcl
 import numpy as np
 import trimesh
 
-from affordkb.perception.risk import convex
-from affordkb.sim.objects.geometry import body_transform, convex_pieces, object_facts
-from affordkb.sim.objects.model import ObjectModel
+from affordkb.geometry.bodies import convex
 
 # Pieces closer than this along a line count as touching (adjacent primitives meet exactly or overlap).
 MERGE_TOL = 1e-6
@@ -34,10 +34,25 @@ class Span:
     plane_out: int
 
 
-_HULLS: dict[int, tuple[ObjectModel, tuple]] = {}
+class Model(Protocol):
+    """What geometry reads of an object model (an :class:`affordkb.objects.ObjectModel`)."""
+
+    name: str
+
+    @property
+    def facts(self) -> Any: ...  # its centre of mass: ``facts.com`` (object frame)
+
+    def convex_pieces(self) -> list: ...  # pieces with ``part`` and ``vertices`` (object frame, joints closed)
+
+    def part(self, name: str) -> Any: ...  # a part, with the ``body`` it is on
+
+    def body_transform(self, body: str) -> np.ndarray: ...  # a body's rest pose in the object frame
 
 
-def _rest_hulls(model: ObjectModel) -> tuple:
+_HULLS: dict[int, tuple[Model, tuple]] = {}
+
+
+def _rest_hulls(model: Model) -> tuple:
     """Each convex piece of a model as (part, body, body rest pose, its inverse, hull vertices, hull faces),
     the pieces given with every joint closed; computed once per model (models hold dicts: keyed by id,
     the model kept with its entry so the id stays its own)."""
@@ -47,9 +62,9 @@ def _rest_hulls(model: ObjectModel) -> tuple:
     if len(_HULLS) > 512:
         _HULLS.clear()
     out = []
-    for piece in convex_pieces(model):
+    for piece in model.convex_pieces():
         body = model.part(piece.part).body
-        rest = body_transform(model, body)
+        rest = model.body_transform(body)
         hull = trimesh.Trimesh(vertices=piece.vertices).convex_hull
         out.append((piece.part, body, rest, np.linalg.inv(rest), np.asarray(hull.vertices), np.asarray(hull.faces)))
     _HULLS[id(model)] = (model, tuple(out))
@@ -83,7 +98,7 @@ class ObjectGeometry:
 
     # -- construction ------------------------------------------------------------------------------
     @classmethod
-    def from_model(cls, model: ObjectModel, pose: np.ndarray | None = None,
+    def from_model(cls, model: Model, pose: np.ndarray | None = None,
                    body_poses: dict[str, np.ndarray] | None = None) -> ObjectGeometry:
         """A model's convex pieces placed at a 4x4 world pose (moving bodies at ``body_poses``, world)."""
         pose = np.eye(4) if pose is None else np.asarray(pose, dtype=float)
@@ -94,16 +109,9 @@ class ObjectGeometry:
             v = vertices @ t[:3, :3].T + t[:3, 3]
             # A rigid motion keeps a convex hull a hull: move the one computed once, do not recompute it.
             grouped.setdefault(part, []).append(trimesh.Trimesh(vertices=v, faces=faces, process=False))
-        com = pose[:3, :3] @ np.asarray(object_facts(model).com) + pose[:3, 3]
+        com = pose[:3, :3] @ np.asarray(model.facts.com) + pose[:3, 3]
         parts = {p: trimesh.util.concatenate(ms) for p, ms in grouped.items()}
         return cls(model.name, parts, com, pieces=grouped)
-
-    @classmethod
-    def from_sim(cls, env, name: str) -> ObjectGeometry:
-        """Object ``name`` of an :class:`~affordkb.sim.env.AffordEnv` where it is now."""
-        model = env.layout.model(name)
-        body_poses = {b.name: env.body_pose_matrix(name, b.name) for b in model.bodies}
-        return cls.from_model(model, env.object_pose_matrix(name), body_poses)
 
     @classmethod
     def from_points(cls, name: str, part_points: dict[str, np.ndarray], com) -> ObjectGeometry:
@@ -213,6 +221,7 @@ def _merge(t_in, t_out, f_in, f_out, hit) -> list[Span]:
     return out
 
 
-def scene_geometries(env, names: list[str] | None = None) -> dict[str, ObjectGeometry]:
-    """Every object of an environment (or those named) where it is now."""
-    return {n: ObjectGeometry.from_sim(env, n) for n in (names or env.layout.names)}
+def part_hulls(geom: ObjectGeometry) -> list[np.ndarray]:
+    """One convex piece per part (its pieces' vertices together), as perception scores eq. 2: a handle's
+    hull, not its twenty segments, keeps the distance calls per neighbour to a few."""
+    return [np.vstack([m.vertices for m in ms]) for ms in geom.pieces.values()]

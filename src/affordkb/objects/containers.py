@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from affordkb.sim.objects.model import ObjectModel, Part, Region
-from affordkb.sim.objects.registry import Kit, register
-from affordkb.sim.objects.shapes import box, open_box
+from affordkb.objects.model import ObjectModel, Part, Region
+from affordkb.objects.registry import Kit, register
+from affordkb.objects.shapes import box, open_box
 
 
 @register("Box", length=(0.045, 0.060), width=(0.045, 0.060), height=(0.045, 0.080))

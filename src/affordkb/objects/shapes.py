@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from affordkb.sim.objects.model import Primitive
+from affordkb.objects.model import Primitive
 
 RING_SEGMENTS = 16
 

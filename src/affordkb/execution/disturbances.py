@@ -128,11 +128,11 @@ def push_into_path(env, obj: str, grasp: np.ndarray, at_step: int, standoff: flo
     left nearer the object than that is not in the path but at it: the monitor stops every grasp of
     the object, and no replan can help.
     """
-    from affordkb.grasp.geometry import ObjectGeometry
+    from affordkb.geometry.bodies import body, box_gap, intersects, min_distance
+    from affordkb.geometry.object_geometry import part_hulls
     from affordkb.grasp.gripper import PandaHand
     from affordkb.kb.params import param
-    from affordkb.perception.risk import body, box_gap, intersects, min_distance
-    from affordkb.sim.monitor import part_hulls
+    from affordkb.sim.poses import object_geometry
 
     tau = param("tau_coll") if threshold is None else threshold
     obj_clearance = math.log(1.0 / tau) / param("lambda_d") + clearance  # exp(-lambda_d d) = tau at the log
@@ -145,7 +145,7 @@ def push_into_path(env, obj: str, grasp: np.ndarray, at_step: int, standoff: flo
     ends = zip(hand.corners(pre, hand.usable_opening)[fingers], hand.corners(grasp, hand.usable_opening)[fingers])
     sweep = body("path", [np.vstack([a, b]) for a, b in ends])
     movable = [n for n in (neighbours or env.objects) if n != obj and env.objects[n].free_joint is not None]
-    bodies = {n: body(n, part_hulls(ObjectGeometry.from_sim(env, n))) for n in env.objects}
+    bodies = {n: body(n, part_hulls(object_geometry(env, n))) for n in env.objects}
     best: tuple[float, str, np.ndarray] | None = None
     for n in movable:
         b = bodies[n]

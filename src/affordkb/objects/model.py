@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from affordkb.sim.params import Material
+from affordkb.objects.materials import Material
 
 SYMMETRIES = ("none", "rotational", "mirror")
 PART_CLASSES = ("Handle", "Body", "Blade", "Neck", "Rim", "Head", "Lid", "Door", "Compartment", "Tip")
@@ -184,11 +184,17 @@ class ObjectModel:
 
     @property
     def facts(self) -> ObjectFacts:
-        from affordkb.sim.objects import geometry
+        from affordkb.objects import facts
 
-        return geometry.object_facts(self)
+        return facts.object_facts(self)
 
     def convex_pieces(self) -> list[ConvexPiece]:
-        from affordkb.sim.objects import geometry
+        from affordkb.objects import facts
 
-        return geometry.convex_pieces(self)
+        return facts.convex_pieces(self)
+
+    def body_transform(self, body: str) -> np.ndarray:
+        """Pose of a body in the object frame with every joint at zero (closed)."""
+        from affordkb.objects import frames
+
+        return frames.body_transform(self, body)

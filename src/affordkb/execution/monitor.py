@@ -3,14 +3,16 @@
 The paper: "During execution, if max_j rho_ij > tau_coll, the system triggers a replan." Each control
 step the monitor
 
-1. places every object at its simulated (ground-truth) pose, optionally with perception pose noise;
+1. places every object at the pose its pose source gives (the simulator's: ground truth), optionally with
+   perception pose noise;
 2. scores rho_ij with perception/risk.py (eq. 2, FCL) from the object i to every neighbour j. Before the
    grasp the hand is what moves: its swept volume along the rest of the planned motion (open on the way
    in, closed on the lift) is the trajectory term, d_ij the object's distance to j. Once the object is
    held, d_ij is from the object and the hand, and the sweep looks ahead along the hand's motion;
 3. writes only the risk edges whose value moved (more than risk_tolerance, or across the threshold) into
-   the store, as the scene writer's `risk_<source>_<target>` nodes, and marks the object gripped
-   (akb:holds) when it is held;
+   the scene's graph (one transaction of its :class:`~affordkb.execution.knowledge.SceneKB`), as the scene
+   writer's `risk_<source>_<target>` nodes, and marks the object gripped (akb:holds) when it is held
+   (:mod:`affordkb.execution.edges`);
 4. asks the rules: `replan_needed/2` once the object is held, `risk_exceeded/2` while the hand is still
    on its way (nothing is gripped yet, so replan_needed/2 cannot hold);
 5. returns True (the skill stops) on a yes, and logs a :class:`Trigger` with the rules' reason.
@@ -26,28 +28,31 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
-from rdflib import RDF, Literal
 
-from affordkb.grasp.collision import sweep
-from affordkb.grasp.geometry import ObjectGeometry
+from affordkb.execution.edges import EdgeLedger
+from affordkb.execution.knowledge import SceneKB
+from affordkb.execution.poses import PoseSource
+from affordkb.geometry.bodies import Body, body, convex
+from affordkb.geometry.object_geometry import part_hulls
+from affordkb.geometry.sweeps import sweep
 from affordkb.grasp.gripper import PandaHand
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
-from affordkb.perception.risk import Body, RiskEdge, body, convex, risk_edges
-from affordkb.sim import measure
-from affordkb.sim.params import PARAMS_FILE
+from affordkb.perception.risk import RiskEdge, risk_edges
+from affordkb.perception.scene_graph import SceneGraph
 
 log = logging.getLogger(__name__)
-GRIPPER = AKB.gripper0  # the agent perception names when it writes akb:holds
+PARAMS_FILE = Path(__file__).with_name("params.json")
 # The pick's skills in order, each with the hand pose it ends at (see Skills.pick).
 PICK_SKILLS = ("pregrasp", "approach", "close", "lift")
 
 
 @lru_cache(maxsize=1)
 def monitor_params() -> dict[str, float]:
-    """The "monitor" section of sim/params.json (gains and horizons of the monitor and of replanning)."""
+    """The "monitor" section of execution/params.json (gains and horizons of the monitor and of replanning)."""
     raw = json.loads(PARAMS_FILE.read_text())["monitor"]
     return {k: float(v) for k, v in raw.items() if not k.startswith("_")}
 
@@ -95,12 +100,6 @@ class _Tracked:
         self.inv0[:3, :3], self.inv0[:3, 3] = r.T, -r.T @ t
 
 
-def part_hulls(geom: ObjectGeometry) -> list[np.ndarray]:
-    """One convex piece per part (its pieces' vertices together), as perception scores eq. 2: a handle's
-    hull, not its twenty segments, keeps the distance calls per neighbour to a few."""
-    return [np.vstack([m.vertices for m in ms]) for ms in geom.pieces.values()]
-
-
 def compose(*callbacks: Callable | None) -> Callable:
     """One step callback that calls each in turn (all of them, every step); True if any asks to stop."""
     cbs = [c for c in callbacks if c is not None]
@@ -117,9 +116,13 @@ class ExecutionMonitor:
     """The closed loop of the paper's Sec. III-D as a Skills step callback.
 
     Args:
-        pipeline: The :class:`~affordkb.pipeline.Pipeline` (its env, store, scene writer, engine, graph).
+        kb: The scene's knowledge base: its triples, one write transaction, the rules' answers.
+        poses: Where the objects are (the simulator's :class:`~affordkb.sim.poses.SimPoses`, or a tracker).
         obj: The object being picked or carried (the source of the risk edges).
-        noise: A :class:`~affordkb.sim.disturb.PoseNoise` on the perceived object poses, or None.
+        scene_graph: Returns the scene graph perceived last (None before any): what the object stands on
+            or in, and which objects perception knows (only those can be edge targets). Asked now and at
+            each :meth:`resync`.
+        noise: A :class:`~affordkb.execution.disturbances.PoseNoise` on the perceived object poses, or None.
         every: Monitor every n-th control step (1: every step).
         allow: Objects the monitored body may come near by design (the container it is put in).
 
@@ -131,14 +134,17 @@ class ExecutionMonitor:
         writes: One :class:`Write` per store transaction.
         enabled: False makes the callback a no-op (it still counts steps).
 
-    Before the grasp it needs the planned pick (:meth:`set_pick`, as Pipeline.execute does): without a
+    Before the grasp it needs the planned pick (:meth:`set_pick`, as the executive's pick does): without a
     planned path it asks the rules only while the object is held, and looks ahead along the hand's
-    measured motion (:meth:`set_free`, as Pipeline.carry does).
+    measured motion (:meth:`set_free`, as the executive's carry does).
     """
 
-    def __init__(self, pipeline, obj: str, *, noise=None, every: int = 1, allow: Iterable[str] = ()) -> None:
-        self.pipeline = pipeline
-        self.env = pipeline.env
+    def __init__(self, kb: SceneKB, poses: PoseSource, obj: str, *,
+                 scene_graph: Callable[[], SceneGraph | None] = lambda: None, noise=None, every: int = 1,
+                 allow: Iterable[str] = ()) -> None:
+        self.kb = kb
+        self.poses = poses
+        self.scene_graph = scene_graph
         self.obj = obj
         self.noise = noise
         self.every = max(1, int(every))
@@ -159,42 +165,31 @@ class ExecutionMonitor:
         self._prev_hand: np.ndarray | None = None
         self._segments: dict[tuple[int, int, bool], tuple[list[np.ndarray], list]] = {}
         self._closed: float | None = None
-        graph = pipeline.graph
+        graph = scene_graph()
         supports = {b for a, prop, b in (graph.relations if graph is not None else ())
                     if a == obj and prop in (AKB.on, AKB["in"], AKB.inside)}
         self.exclude = frozenset(supports | set(allow))
         self._tracked: dict[str, _Tracked] = {}
         self._obj_body: _Tracked | None = None
         self.threshold = self._threshold()
+        self.ledger = EdgeLedger(obj, self.threshold, self.tol)
         self.resync()
 
     # -- set-up ------------------------------------------------------------------------------------
     def _threshold(self) -> float:
-        rows = self.pipeline.engine.query(f"collision_threshold({self.obj}, T)", scene=self.pipeline.scene).rows
+        rows = self.kb.ask("collision_threshold", self.obj, "T")
         return float(rows[0]["T"]) if rows else param("tau_coll")
 
     def resync(self) -> None:
-        """Take the KB's current risk edges and grip from the scene writer (after a perception write)."""
+        """Take the KB's current risk edges and grip, and the objects perception knows (after a perception write)."""
         # Only objects the scene graph knows can be edge targets (the shapes want a typed object), and what
         # it knows changes when the scene is perceived again (a pushed object may be hidden by the hand).
-        graph = self.pipeline.graph
-        perceived = {o.name for o in graph.objects} if graph is not None else set(self.env.objects)
-        self.neighbours = sorted(n for n in self.env.objects if n != self.obj and n in perceived)
+        graph = self.scene_graph()
+        names = self.poses.names
+        perceived = {o.name for o in graph.objects} if graph is not None else set(names)
+        self.neighbours = sorted(n for n in names if n != self.obj and n in perceived)
         # From the store, not the scene writer: an earlier monitor (the pick's, before the carry's) wrote too.
-        p = self.pipeline
-        cur = p.store.triples(p.scene) if p.store.has_scene(p.scene) else set()
-        self._edge_triples: dict[str, set] = {}
-        src = AKB[self.obj]
-        nodes = {s for s, p, o in cur if p == AKB.source and o == src}
-        for s, p, o in cur:
-            if s in nodes:
-                self._edge_triples.setdefault(str(s), set()).add((s, p, o))
-        self._kb_risk = {}
-        for node, ts in self._edge_triples.items():
-            target = next(o for _s, p, o in ts if p == AKB.target)
-            score = next((o for _s, p, o in ts if p == AKB.riskScore), None)
-            self._kb_risk[str(target).split("#")[-1]] = (node, float(score) if score is not None else 0.0)
-        self._kb_held = (GRIPPER, AKB.holds, src) in cur
+        self.ledger.load(self.kb.triples())
 
     def set_pick(self, grasp: np.ndarray, standoff: float, lift: float, width: float | None = None) -> None:
         """The planned pick path (4x4 grip-site poses) whose rest the hand's swept volume covers.
@@ -244,8 +239,8 @@ class ExecutionMonitor:
         self.checked += 1
         t0 = time.perf_counter()
         hand = self._hand_pose(skills)
-        held = measure.grasp_held(self.env, self.obj)
-        edges = self._score(hand, held, skill)
+        held = skills.holds(self.obj)
+        edges = self._score(hand, held, skill, skills.control_freq)
         t1 = time.perf_counter()
         # Without a planned pick, an object out of the hand is not being manipulated: write, do not ask.
         reason = self._kb_step(edges, held, skills.steps, ask=held or bool(self.waypoints))
@@ -280,24 +275,18 @@ class ExecutionMonitor:
         t[:3, :3], t[:3, 3] = cur.rot, cur.pos
         return t
 
-    def _gap(self) -> float:
-        idx = self.env.robots[0]._ref_gripper_joint_pos_indexes["right"]
-        q = self.env.sim.data.qpos[idx]
-        return float(abs(q[0] - q[1]))
-
     def _perceived(self, name: str) -> np.ndarray:
-        t = self.env.object_pose_matrix(name)
+        t = self.poses.pose(name)
         return self.noise.perturb(t) if self.noise is not None else t
 
     def _track(self, name: str) -> Body:
         """The neighbour's body where it is (perceived) now: moved, or rebuilt when one of its joints moved."""
-        model = self.env.layout.model(name)
-        joints = tuple(round(self.env.joint_position(name, b.name), 3) for b in model.bodies if b.joint is not None)
+        joints = tuple(round(q, 3) for q in self.poses.joints(name))
         tr = self._tracked.get(name)
         pose = self._perceived(name)
         if tr is None or tr.joints != joints:
-            geom = ObjectGeometry.from_sim(self.env, name)
-            true = self.env.object_pose_matrix(name)
+            geom = self.poses.geometry(name)
+            true = self.poses.pose(name)
             tr = _Tracked(body(name, part_hulls(geom)), true, joints)
             self._tracked[name] = tr
         tr.body.move(pose @ tr.inv0)
@@ -318,9 +307,9 @@ class ExecutionMonitor:
 
     def _track_object(self) -> Body:
         if self._obj_body is None:
-            geom = ObjectGeometry.from_sim(self.env, self.obj)
+            geom = self.poses.geometry(self.obj)
             verts = part_hulls(geom)
-            self._obj_body = _Tracked(body(self.obj, verts), self.env.object_pose_matrix(self.obj), (), verts)
+            self._obj_body = _Tracked(body(self.obj, verts), self.poses.pose(self.obj), (), verts)
         tr = self._obj_body
         tr.body.move(self._perceived(self.obj) @ tr.inv0)
         return tr.body
@@ -331,10 +320,10 @@ class ExecutionMonitor:
         if tr is None:
             self._track_object()
             tr = self._obj_body
-        delta = self.env.object_pose_matrix(self.obj) @ tr.inv0
+        delta = self.poses.pose(self.obj) @ tr.inv0
         return [v @ delta[:3, :3].T + delta[:3, 3] for v in tr.vertices]
 
-    def _path(self, hand: np.ndarray, skill: str) -> list[np.ndarray]:
+    def _path(self, hand: np.ndarray, skill: str, control_freq: float) -> list[np.ndarray]:
         """The hand's poses from now to the end of the planned motion (or a short look-ahead)."""
         if self.waypoints:
             names = [n for n, _ in self.waypoints]
@@ -350,7 +339,7 @@ class ExecutionMonitor:
         if prev is None:
             return [hand]
         ahead = hand.copy()
-        steps = self.p["lookahead_s"] * self.env.control_freq
+        steps = self.p["lookahead_s"] * control_freq
         ahead[:3, 3] += (hand[:3, 3] - prev[:3, 3]) * steps
         return [hand, ahead]
 
@@ -396,8 +385,8 @@ class ExecutionMonitor:
             return sweep(a, off.mean(axis=0))
         return convex(corners)
 
-    def _score(self, hand: np.ndarray, held: bool, skill: str) -> list[RiskEdge]:
-        path = self._path(hand, skill)
+    def _score(self, hand: np.ndarray, held: bool, skill: str, control_freq: float) -> list[RiskEdge]:
+        path = self._path(hand, skill, control_freq)
         live = path[0] is hand  # the first segment starts where the hand is now: it changes every step
         return self._edges(path, held, live)
 
@@ -412,57 +401,18 @@ class ExecutionMonitor:
     def _kb_step(self, edges: list[RiskEdge], held: bool, step: int, ask: bool = True
                  ) -> tuple[str, float, float] | None:
         """Write what changed, then ask the rules. Returns (neighbour, risk, threshold) on a replan."""
-        added, removed, changed = self._diff(edges, held)
+        added, removed, changed = self.ledger.diff(edges, held, self.poses.time)
         if added or removed:
-            p = self.pipeline
-            with p.store.transaction(p.scene, source=f"execution monitor, step {step}") as tx:
-                tx.remove_all(removed)
-                tx.add_all(added)
-            p.writer.current.difference_update(removed)
-            p.writer.current.update(added)
+            self.kb.commit(added, removed, source=f"execution monitor, step {step}")
             self.writes.append(Write(step, len(added), len(removed), tuple(changed)))
         if not ask:
             return None
         pred = "replan_needed" if held else "risk_exceeded"
-        rows = self.pipeline.engine.query(f"{pred}({self.obj}, risk(T, R, Th))", scene=self.pipeline.scene,
-                                          limit=1).rows
+        rows = self.kb.ask(pred, self.obj, "risk(T, R, Th)", limit=1)
         if not rows:
             return None
         r = rows[0]
         return str(r["T"]).split("#")[-1], float(r["R"]), float(r["Th"])
-
-    def _diff(self, edges: list[RiskEdge], held: bool) -> tuple[list, list, list[str]]:
-        now = Literal(float(self.env.sim.data.time))
-        src = AKB[self.obj]
-        new = {e.target: round(e.risk, 3) for e in edges}
-        added, removed, changed = [], [], []
-        for target in sorted(set(new) | set(self._kb_risk)):
-            node_name, old = self._kb_risk.get(target, (str(AKB[f"risk_{self.obj}_{target}"]), None))
-            node = AKB[node_name.split("#")[-1]]
-            r = new.get(target)
-            if r is not None and old is not None and not self._moved(old, r):
-                continue
-            old_triples = self._edge_triples.pop(node_name, set())
-            if r is None:  # fell below risk_floor: the edge goes, as perception would drop it
-                removed += old_triples
-                self._kb_risk.pop(target, None)
-            else:
-                keep = {(node, RDF.type, AKB.CollisionRisk), (node, AKB.source, src), (node, AKB.target, AKB[target])}
-                triples = keep | {(node, AKB.riskScore, Literal(r)), (node, AKB.time, now)}
-                removed += old_triples - triples
-                added += triples - old_triples
-                self._edge_triples[node_name] = triples
-                self._kb_risk[target] = (node_name, r)
-            changed.append(target)
-        if held != self._kb_held:
-            grip = [(GRIPPER, RDF.type, AKB.Gripper), (GRIPPER, AKB.holds, src)]
-            (added if held else removed).extend(grip)
-            self._kb_held = held
-        return added, removed, changed
-
-    def _moved(self, old: float, new: float) -> bool:
-        """Rewrite an edge when its risk moved more than the tolerance, or crossed the threshold."""
-        return abs(new - old) > self.tol or (new > self.threshold) != (old > self.threshold)
 
 
 @dataclass

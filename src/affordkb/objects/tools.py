@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from affordkb.sim.objects.model import ObjectModel, Part, Primitive
-from affordkb.sim.objects.registry import Kit, register
-from affordkb.sim.objects.shapes import ALONG_X, box, hex_bar
+from affordkb.objects.model import ObjectModel, Part, Primitive
+from affordkb.objects.registry import Kit, register
+from affordkb.objects.shapes import ALONG_X, box, hex_bar
 
 
 @register("Knife", handle_length=(0.095, 0.115), handle_width=(0.018, 0.022), handle_height=(0.016, 0.020),

@@ -6,9 +6,9 @@ joint thresholds say when it counts as Open or Close (LIBERO judges these by joi
 
 from __future__ import annotations
 
-from affordkb.sim.objects.model import Body, Joint, ObjectModel, Part, Region
-from affordkb.sim.objects.registry import Kit, register
-from affordkb.sim.objects.shapes import box
+from affordkb.objects.model import Body, Joint, ObjectModel, Part, Region
+from affordkb.objects.registry import Kit, register
+from affordkb.objects.shapes import box
 
 SHELL = 0.015  # shell wall thickness
 HANDLE_BAR = 0.012  # bar thickness across the door / drawer front

@@ -1,6 +1,6 @@
 """Object models with named parts, built from a registry keyed by ontology category name."""
 
-from affordkb.sim.objects.model import (
+from affordkb.objects.model import (
     PART_CLASSES,
     SYMMETRIES,
     Body,
@@ -13,7 +13,7 @@ from affordkb.sim.objects.model import (
     Primitive,
     Region,
 )
-from affordkb.sim.objects.registry import VARIANTS, categories, category, make_object, register
+from affordkb.objects.registry import VARIANTS, categories, category, make_object, register
 
 __all__ = [
     "PART_CLASSES",

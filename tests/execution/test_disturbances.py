@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from affordkb.sim.disturb import ArmError, PoseNoise, Push, split
-from affordkb.sim.monitor import compose
+from affordkb.execution.disturbances import ArmError, PoseNoise, Push, split
+from affordkb.execution.monitor import compose
 
 
 def test_pose_noise_has_the_given_spread_and_repeats_with_its_seed():

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from affordkb.sim.objects.model import Body, ObjectModel, Part, Region
-from affordkb.sim.params import Material, SimParams, default_params
+from affordkb.objects.materials import Material, Materials, default_materials
+from affordkb.objects.model import Body, ObjectModel, Part, Region
 
 VARIANTS = ("", "slippery", "small", "soft", "deformable")
 
@@ -20,7 +20,7 @@ class Kit:
     name: str
     category: str
     dims: dict[str, float]
-    params: SimParams
+    materials: Materials
     variant: str = ""
     friction_scale: float = 1.0
     density_scale: float = 1.0
@@ -29,8 +29,8 @@ class Kit:
         return self.dims[key]
 
     def mat(self, name: str) -> Material:
-        m = self.params.material(name)
-        f = self.friction_scale * self.params.variants.get(self.variant, {}).get("friction_scale", 1.0)
+        m = self.materials.material(name)
+        f = self.friction_scale * self.materials.variants.get(self.variant, {}).get("friction_scale", 1.0)
         if f == 1.0 and self.density_scale == 1.0:
             return m
         return replace(m, friction=m.friction * f, density=m.density * self.density_scale)
@@ -91,7 +91,7 @@ def register(name: str, *, fixture: bool = False, unscaled: tuple[str, ...] = ()
 
 def _load_builders() -> None:
     # Importing the modules registers their builders.
-    from affordkb.sim.objects import containers, fixtures, kitchen, tools  # noqa: F401
+    from affordkb.objects import containers, fixtures, kitchen, tools  # noqa: F401
 
 
 def categories(*, fixtures: bool | None = None) -> list[str]:
@@ -125,7 +125,7 @@ def make_object(
     rng: np.random.Generator | None = None,
     dims: dict[str, float] | None = None,
     variant: str = "",
-    params: SimParams | None = None,
+    materials: Materials | None = None,
     friction_scale: float = 1.0,
     density_scale: float = 1.0,
 ) -> ObjectModel:
@@ -140,7 +140,7 @@ def make_object(
         variant: "" (default), "slippery" (low friction), "small" (half size) or "soft" (compliant
             contacts that give way by millimetres under a grip; not a deformable mesh) or "deformable" (a
             MuJoCo flexcomp soft body; only for models made of one box, e.g. Butter).
-        params: Simulation parameters (default: the packaged ones).
+        materials: Materials and variant factors (default: the packaged ``objects/materials.json``).
         friction_scale: Factor on every part's friction (per-trial randomisation).
         density_scale: Factor on every part's density, hence on the mass.
 
@@ -151,19 +151,19 @@ def make_object(
     cat = category(category_name)
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r}; known: {VARIANTS}")
-    params = params or default_params()
+    materials = materials or default_materials()
     if rng is None and seed is not None:
         rng = np.random.default_rng(seed)
     d = sample_dims(cat, rng)
-    scale = params.variants.get(variant, {}).get("size_scale", 1.0)
+    scale = materials.variants.get(variant, {}).get("size_scale", 1.0)
     if scale != 1.0:  # the variant scales drawn sizes; sizes given in ``dims`` are taken as they are
         d = {k: (v if k in cat.unscaled else v * scale) for k, v in d.items()}
     for key, value in (dims or {}).items():
         if key not in cat.ranges:
             raise ValueError(f"{category_name} has no dimension {key!r}; known: {sorted(cat.ranges)}")
         d[key] = float(value)
-    kit = Kit(name=name or f"{category_name.lower()}0", category=category_name, dims=d, params=params, variant=variant,
-              friction_scale=friction_scale, density_scale=density_scale)
+    kit = Kit(name=name or f"{category_name.lower()}0", category=category_name, dims=d, materials=materials,
+              variant=variant, friction_scale=friction_scale, density_scale=density_scale)
     model = cat.build(kit)
     if variant == "deformable" and not is_single_box(model):
         raise ValueError(f"variant 'deformable' needs a model of one box; {category_name} is not")

@@ -8,8 +8,8 @@ import numpy as np
 from robosuite.models.objects import MujocoObject
 from robosuite.utils.mjcf_utils import array_to_string
 
-from affordkb.sim.objects.geometry import object_facts
-from affordkb.sim.objects.model import ObjectModel
+from affordkb.objects.facts import object_facts
+from affordkb.objects.model import ObjectModel
 from affordkb.sim.params import SimParams, default_params
 
 FREE_JOINT = "joint0"

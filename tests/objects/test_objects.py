@@ -4,8 +4,8 @@ import fcl
 import numpy as np
 import pytest
 
-from affordkb.sim.objects import PART_CLASSES, categories, category, make_object
-from affordkb.sim.objects.geometry import fcl_faces
+from affordkb.geometry.bodies import fcl_faces
+from affordkb.objects import PART_CLASSES, categories, category, make_object
 
 REQUIRED = {
     "Mug": {"Body", "Handle"},

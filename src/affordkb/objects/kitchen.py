@@ -5,10 +5,10 @@ Every model's frame has its origin at the centre of its bottom face, z up; handl
 
 from __future__ import annotations
 
-from affordkb.sim.objects.containers import lidded_box
-from affordkb.sim.objects.model import ObjectModel, Part, Region
-from affordkb.sim.objects.registry import Kit, register
-from affordkb.sim.objects.shapes import FOOT, box, cylinder, foot, ring
+from affordkb.objects.containers import lidded_box
+from affordkb.objects.model import ObjectModel, Part, Region
+from affordkb.objects.registry import Kit, register
+from affordkb.objects.shapes import FOOT, box, cylinder, foot, ring
 
 WALL = 0.005  # wall thickness of hollow vessels
 FLOOR = 0.008

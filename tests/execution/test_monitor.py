@@ -2,7 +2,7 @@
 
 One clutter scene (seed 0; the push-and-replan test also on the seeds AFFORDKB_MONITOR_SEEDS lists,
 e.g. "0,2,4"), the mug picked for pick-and-place. The push is the shortest shove that puts a neighbour
-into the open fingers' approach to the planned grasp (sim.disturb.push_into_path), so the tests follow
+into the open fingers' approach to the planned grasp (execution.disturbances.push_into_path), so the tests follow
 whatever grasp the planner prefers, and they assert what must hold of a replan, not one physics trajectory.
 """
 
@@ -37,7 +37,7 @@ def scene(engine):
 
 
 def shove(p, plan, at_step: int):
-    from affordkb.sim.disturb import push_into_path
+    from affordkb.execution.disturbances import push_into_path
 
     push = push_into_path(p.env, OBJ, plan.best.pose, at_step=at_step, standoff=p.env.params.control.pregrasp_standoff)
     assert push is not None
@@ -125,8 +125,8 @@ SWAP = re.compile(r"attempt 1: replan \d+: grasp (\d+) on the \w+ \(was (\d+) on
 
 
 def test_push_into_the_path_triggers_a_replan_that_picks(seeded):
+    from affordkb.execution.monitor import PICK_SKILLS
     from affordkb.sim import measure
-    from affordkb.sim.monitor import PICK_SKILLS
 
     p, plan = seeded
     push = shove(p, plan, at_step=10)
@@ -159,13 +159,13 @@ def test_push_into_the_path_triggers_a_replan_that_picks(seeded):
 
 def shove_next_to(p, gap: float, at_step: int):
     """A Push that leaves the mug's nearest movable neighbour `gap` (m, to 1 mm) from it, straight toward it."""
-    from affordkb.grasp.geometry import ObjectGeometry
-    from affordkb.perception.risk import body, min_distance
-    from affordkb.sim.disturb import Push
-    from affordkb.sim.monitor import part_hulls
+    from affordkb.execution.disturbances import Push
+    from affordkb.geometry.bodies import body, min_distance
+    from affordkb.geometry.object_geometry import part_hulls
+    from affordkb.sim.poses import object_geometry
 
     def hulls(name):
-        return body(name, part_hulls(ObjectGeometry.from_sim(p.env, name)))
+        return body(name, part_hulls(object_geometry(p.env, name)))
 
     mug, here = hulls(OBJ), p.env.object_pose(OBJ)[0]
     movable = [n for n, o in p.env.objects.items() if n != OBJ and o.free_joint is not None]
@@ -216,11 +216,10 @@ def test_a_veto_keeps_the_vetoed_grasp_from_the_rules(scene):
 
 
 def test_kb_gets_only_changed_risk_edges(scene):
-    from affordkb.sim.monitor import ExecutionMonitor
     from affordkb.sim.skills import Skills
 
     p, plan = fresh(scene)
-    m = ExecutionMonitor(p, OBJ)
+    m = p.monitor(OBJ)
     watch_pick(p, m, plan)
     sk = Skills(p.env)
     before = p.store.triples(p.scene)
@@ -244,15 +243,14 @@ def test_kb_gets_only_changed_risk_edges(scene):
 
 
 def test_pose_noise_moves_the_perceived_risk(scene):
-    from affordkb.sim.disturb import PoseNoise
-    from affordkb.sim.monitor import ExecutionMonitor
+    from affordkb.execution.disturbances import PoseNoise
     from affordkb.sim.skills import Skills
 
     p, plan = fresh(scene)
     sk = Skills(p.env)
     risks = {}
     for label, noise in (("clean", None), ("noisy", PoseNoise(0.01, 2.0, seed=1))):
-        m = ExecutionMonitor(p, OBJ, noise=noise)
+        m = p.monitor(OBJ, noise=noise)
         watch_pick(p, m, plan)
         xs = []
         for _ in range(20):
@@ -264,7 +262,7 @@ def test_pose_noise_moves_the_perceived_risk(scene):
 
 
 def test_arm_error_shifts_the_grasp(scene):
-    from affordkb.sim.disturb import ArmError
+    from affordkb.execution.disturbances import ArmError
 
     p, plan = fresh(scene)
     seen: dict = {}
@@ -291,7 +289,7 @@ def test_carry_places_the_held_mug(scene):
 
 
 def test_a_neighbour_pushed_onto_the_drop_spot_stops_the_carry(scene):
-    from affordkb.sim.disturb import Push
+    from affordkb.execution.disturbances import Push
 
     p, plan = fresh(scene)
     assert p.execute(plan).success
@@ -308,8 +306,7 @@ def test_a_neighbour_pushed_onto_the_drop_spot_stops_the_carry(scene):
 
 
 def test_push_moves_the_neighbour_once_and_every_thins_the_checks(scene):
-    from affordkb.sim.disturb import Push
-    from affordkb.sim.monitor import ExecutionMonitor
+    from affordkb.execution.disturbances import Push
     from affordkb.sim.skills import Skills
 
     p, _plan = fresh(scene)
@@ -319,20 +316,19 @@ def test_push_moves_the_neighbour_once_and_every_thins_the_checks(scene):
     push(sk, "pregrasp")
     push(sk, "pregrasp")
     assert np.allclose(p.env.object_pose("box0")[0] - before, (0.0, -0.02, 0.0), atol=1e-6)
-    m = ExecutionMonitor(p, OBJ, every=3)
+    m = p.monitor(OBJ, every=3)
     for _ in range(9):
         m(sk, "pregrasp")
     assert (m.steps, m.checked) == (9, 3)
 
 
 def test_push_into_path_finds_a_shove_the_monitor_sees(scene):
-    from affordkb.sim.monitor import ExecutionMonitor
     from affordkb.sim.skills import Skills
 
     p, plan = fresh(scene)
     push = shove(p, plan, at_step=0)
     assert push.neighbour != OBJ and 0 < np.linalg.norm(push.offset) <= 0.12
-    m = ExecutionMonitor(p, OBJ)
+    m = p.monitor(OBJ)
     watch_pick(p, m, plan)
     sk = Skills(p.env)
     m(sk, "approach")

@@ -1,47 +1,16 @@
-"""Geometry of primitive-based models: frames, volumes, mass, centre of mass, convex pieces, distances."""
+"""What a model's primitives add up to: volumes, mass and centre of mass (ObjectFacts), convex pieces, and
+the distance of points to its surface. Poses of bodies and primitives are in :mod:`affordkb.objects.frames`."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from affordkb.sim.objects.model import ConvexPiece, ObjectFacts, ObjectModel, PartFacts, Primitive
+from affordkb.objects.frames import body_transform, pose_matrix, primitive_transform
+from affordkb.objects.model import ConvexPiece, ObjectFacts, ObjectModel, PartFacts, Primitive
 
 # Polygon resolution of round primitives when turned into convex pieces; circumscribed so that the
 # piece contains the true shape (a collision check then errs on the safe side).
 ROUND_SEGMENTS = 16
-
-
-def quat_to_mat(q) -> np.ndarray:
-    """Rotation matrix of a (w, x, y, z) quaternion."""
-    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def pose_matrix(pos, quat) -> np.ndarray:
-    t = np.eye(4)
-    t[:3, :3] = quat_to_mat(quat)
-    t[:3, 3] = pos
-    return t
-
-
-def body_transform(model: ObjectModel, body: str) -> np.ndarray:
-    """Pose of a body in the object frame with every joint at zero (closed)."""
-    t = np.eye(4)
-    while body != "main":
-        b = model.body(body)
-        t = pose_matrix(b.pos, b.quat) @ t
-        body = b.parent
-    return t
-
-
-def primitive_transform(model: ObjectModel, body: str, prim: Primitive) -> np.ndarray:
-    return body_transform(model, body) @ pose_matrix(prim.pos, prim.quat)
 
 
 def volume(prim: Primitive) -> float:
@@ -97,15 +66,6 @@ def convex_pieces(model: ObjectModel) -> list[ConvexPiece]:
             t = primitive_transform(model, part.body, prim)
             out.append(ConvexPiece(part=part.name, vertices=_transform(t, local_points(prim))))
     return out
-
-
-def fcl_faces(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Triangulated hull of a piece as ``fcl.Convex`` wants it: (vertices, flat face list)."""
-    from scipy.spatial import ConvexHull
-
-    hull = ConvexHull(vertices)
-    faces = np.hstack([np.full((len(hull.simplices), 1), 3), hull.simplices]).astype(np.int32).ravel()
-    return vertices, faces
 
 
 def object_facts(model: ObjectModel) -> ObjectFacts:

@@ -1,0 +1,84 @@
+"""Collision bodies for python-fcl: convex pieces (``fcl.Convex``) with their bounding box, and the distance,
+overlap and box-gap tests between two bodies."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+
+@dataclass
+class Body:
+    """An object's collision geometry in the world frame: convex pieces and their bounding box.
+
+    The pieces are built once; `move` sets where the body is now relative to where it was built, so a
+    monitor updates a moving object's risk every control step without rebuilding hulls.
+    """
+
+    name: str
+    pieces: list[fcl.CollisionObject]
+    lo: np.ndarray
+    hi: np.ndarray
+    _corners: np.ndarray | None = None
+
+    def move(self, delta: np.ndarray) -> None:
+        """Place the body at `delta` (4x4) applied to the pose it was built at."""
+        if self._corners is None:
+            self._corners = np.array([[x, y, z] for x in (self.lo[0], self.hi[0]) for y in (self.lo[1], self.hi[1])
+                                      for z in (self.lo[2], self.hi[2])])
+        tf = fcl.Transform(delta[:3, :3], delta[:3, 3])
+        for p in self.pieces:
+            p.setTransform(tf)
+        c = self._corners @ delta[:3, :3].T + delta[:3, 3]
+        self.lo, self.hi = c.min(axis=0), c.max(axis=0)
+
+
+def convex(vertices: np.ndarray) -> fcl.CollisionObject:
+    """An fcl.Convex of the hull of the vertices (a degenerate set is padded to a thin volume)."""
+    v = np.asarray(vertices, dtype=float)
+    try:
+        hull = ConvexHull(v)
+    except QhullError:
+        pad = np.array([[0, 0, 0], [1e-3, 0, 0], [0, 1e-3, 0], [0, 0, 1e-3]])
+        v = (v[:, None, :] + pad[None]).reshape(-1, 3)
+        hull = ConvexHull(v)
+    faces = np.hstack([np.full((len(hull.simplices), 1), 3), hull.simplices]).ravel()
+    return fcl.CollisionObject(fcl.Convex(v, len(hull.simplices), faces))
+
+
+def body(name: str, pieces: list[np.ndarray]) -> Body:
+    """A Body from convex pieces given as world-frame vertex arrays."""
+    allv = np.vstack(pieces)
+    return Body(name, [convex(p) for p in pieces], allv.min(axis=0), allv.max(axis=0))
+
+
+def min_distance(a: Body, b: Body) -> float:
+    """Smallest distance between any piece of a and any piece of b; 0 when they touch or overlap."""
+    best = math.inf
+    req = fcl.DistanceRequest()
+    for pa in a.pieces:
+        for pb in b.pieces:
+            d = fcl.distance(pa, pb, req, fcl.DistanceResult())
+            best = min(best, max(0.0, d))
+    return best
+
+
+def intersects(a: Body, b: Body) -> bool:
+    req = fcl.CollisionRequest()
+    return any(fcl.collide(pa, pb, req, fcl.CollisionResult()) > 0 for pa in a.pieces for pb in b.pieces)
+
+
+def box_gap(a: Body, b: Body) -> float:
+    d = np.maximum(0.0, np.maximum(a.lo - b.hi, b.lo - a.hi))
+    return float(np.linalg.norm(d))
+
+
+def fcl_faces(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulated hull of a piece as ``fcl.Convex`` wants it: (vertices, flat face list)."""
+    hull = ConvexHull(vertices)
+    faces = np.hstack([np.full((len(hull.simplices), 1), 3), hull.simplices]).astype(np.int32).ravel()
+    return vertices, faces
