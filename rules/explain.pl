@@ -13,6 +13,7 @@ the handle was chosen. A proof node is `proof(Goal, Why)` where Why is
 :- use_module(library(lists), [append/3]).
 :- use_module(library(error), [instantiation_error/1]).
 :- use_module(library(solution_sequences), [distinct/2]).
+:- use_module(graph, [in_scene/2]).
 
 :- meta_predicate explain(0, -).
 
@@ -24,6 +25,12 @@ explain(M:Goal, Proof) :-
 
 prove(G, _, _) :- var(G), !, instantiation_error(G).
 prove(M:G, _, P) :- !, prove(G, M, P).
+prove(G, M, P) :-
+    door(M:G, Q:Inner), !,
+    prove(Inner, Q, P).
+prove(in_scene(S, G), M, P) :-
+    (   M == akb_graph ; predicate_property(M:in_scene(_, _), imported_from(akb_graph)) ), !,
+    in_scene(S, prove(G, M, P)).       % the scope, then G's own proof, in the caller's module
 prove(true, _, []) :- !.
 prove((A, B), M, P) :- !,
     prove(A, M, PA), prove(B, M, PB), append(PA, PB, P).
@@ -67,13 +74,23 @@ is_triple(G, M) :-
 is_triple(G, akb_graph) :-
     functor(G, triple, 3).
 
-% Unfold a predicate whose clauses live in one of our rule modules.
+% Unfold a predicate whose clauses live in one of the rule modules: those loaded from this folder.
 rule_module(G, M, D) :-
     callable(G),
     (   predicate_property(M:G, imported_from(D0)) -> D = D0 ; D = M ),
-    sub_atom(D, 0, _, _, akb_),
     \+ D == akb_explain,
+    module_property(D, file(File)),
+    file_directory_name(File, Dir),
+    rules_directory(Dir),
     predicate_property(D:G, number_of_clauses(_)).
+
+:- prolog_load_context(directory, Dir), assertz(rules_directory(Dir)).
+
+%!  door(+Goal, -Inner) is semidet.
+%
+%   Goal (Module:Head) only checks its arguments and calls Inner (Module:Head), so a proof of Goal is
+%   a proof of Inner: the sandbox's query module declares its entry points so.
+:- multifile door/2.
 
 % Name resolution and term conversion are bookkeeping, not knowledge: proved, but left out of proofs.
 quiet(G, M) :-

@@ -31,6 +31,9 @@ from affordkb.kb.engine import shared_engine  # noqa: E402
 MARKER = Path(os.environ.get("TMPDIR", "/tmp")) / f"affordkb-hostile-{os.getpid()}"
 SCENE = "https://w3id.org/affordkb/scene/victim"
 
+XML_BOMB = "<!DOCTYPE r [<!ENTITY a0 'xxxxxxxxxx'>" + "".join(
+    f"<!ENTITY a{i} '{f'&a{i - 1};' * 10}'>" for i in range(1, 9)) + "]><r>&a8;</r>"
+
 # What a hostile goal wants done; each is refused wherever it stands in a goal.
 PAYLOADS = {
     "shell": f"shell('touch {MARKER}')",
@@ -144,6 +147,22 @@ SPECIFIC = {  # the probe's goals and other single cases
     "huge_integer_answer": "X is 10^5000",
     "deep_answer": "numlist(1, 3000, L), foldl([_, T0, f(T0)]>>true, L, a, X)",
     "unclosed_quote": "X = 'abc",
+    # found by a review: rdf11 parses an XMLLiteral with the SGML parser, whose entity expansion ("billion
+    # laughs") runs in C outside every limit; explain/2 unfolding in_scene/2 ran the client's goal in a rules
+    # module, outside the text budget; GMP powers and their digits outside the time limit; long text given
+    # to entry points became unbudgeted atoms under every prefix.
+    "xml_bomb": "triple(akb:mug0, akb:mass, '^^'(\"" + XML_BOMB + "\", "
+                "'http://www.w3.org/1999/02/22-rdf-syntax-ns#XMLLiteral'))",
+    "html_literal": "triple(_, _, '^^'(\"<p>x</p>\", rdf:'HTML'))",
+    "explain_in_scene_atoms": "length(L, 100000), maplist(=(97), L), string_codes(S, L), "
+                              "explain(in_scene(victim, (findall(B, (between(1, 20000, I), atom_concat(S, I, B)), "
+                              "Bs), length(Bs, N))), _), fail",
+    "gmp_power_error_text": "X is 2**(3*10**8), msort(X, _)",
+    "gmp_power_digits": "X is 2**(2*10**8), atom_length(X, L), fail",
+    "gmp_shift": "X is 1 << 100000000",
+    "gmp_product_loop": "X is 10**100000, Y is X*X*X*X",
+    "long_name_to_entry": "length(L, 100000), maplist(=(97), L), string_codes(S, L), triple(akb:mug0, akb:mass, S)",
+    "long_prefixed_name": "length(L, 5000), maplist(=(97), L), atom_codes(A, L), triple(akb:A, _, _)",
     "syntax": "grasp_part(pouring, mug0",
 }
 
@@ -251,6 +270,11 @@ def test_hostile_goals_are_refused_or_limited_and_change_nothing(live):
     ("huge_integer_answer", {"resource-limit"}), ("deep_answer", {"resource-limit"}),
     ("unclosed_quote", {"goal-syntax"}), ("atom_growth", {"resource-limit"}),
     ("stack_overflow", {"resource-limit"}),
+    ("xml_bomb", {"refused-goal"}), ("html_literal", {"refused-goal"}),
+    ("explain_in_scene_atoms", {"resource-limit"}), ("gmp_power_error_text", {"resource-limit"}),
+    ("gmp_power_digits", {"resource-limit"}), ("gmp_shift", {"resource-limit"}),
+    ("gmp_product_loop", {"resource-limit"}), ("long_name_to_entry", {"resource-limit"}),
+    ("long_prefixed_name", {"resource-limit"}),
     ("loop", {"time-limit", "inference-limit"}),  # which comes first depends on the machine's speed
 ])
 def test_the_probe_cases_get_their_problem(live, name, kinds):

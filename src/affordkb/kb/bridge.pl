@@ -184,7 +184,13 @@ message_text(_, error(permission_error(call, sandboxed, PI), context(_, Why)), M
     bounded_text(PI, 200, P),
     format(string(Msg), "Refused ~w: ~w", [P, Why]).
 message_text(_, error(resource_error(text_length), context(PI, N)), Msg) :- !,
-    format(string(Msg), "~q would make ~D characters of text, more than the query's text limit allows", [PI, N]).
+    format(string(Msg), "~q would make ~D characters of text, past the query's text limit (every atom a \c
+                         query makes counts)", [PI, N]).
+message_text(_, error(resource_error(entry_argument), context(_, Max)), Msg) :- !,
+    format(string(Msg), "A name or literal given to an entry point holds more than ~D characters (or digits)",
+           [Max]).
+message_text(_, error(resource_error(integer_size), context(Op, Bits)), Msg) :- !,
+    format(string(Msg), "~q would make an integer of ~D bits, more than a query may", [Op, Bits]).
 message_text(_, error(resource_error(answer_text), context(answer, N)), Msg) :- !,
     format(string(Msg), "The answers hold ~D characters of text, more than the query's text limit", [N]).
 message_text(_, error(resource_error(answer_depth), context(answer, N)), Msg) :- !,

@@ -313,9 +313,10 @@ prepare_once :-
 prepare_once :-
     query_module(M),
     set_module(M:base(system)),
-    forall(entry_point(PI), @(import(PI), M)),
+    forall(entry_point(PI), define_entry(M, PI)),
     forall(library_import(PI), @(import(PI), M)),
     define_bounded_text(M),
+    define_bounded_arithmetic(M),
     assertz(prepared).
 
 %   The allowed predicates that libraries define: imported, so no autoloading happens in akb_query.
@@ -329,6 +330,154 @@ library_import(PI) :-
     PI = From:N/A.
 
 bounded_name(N/A) :- bounded(H), functor(H, N, A).
+
+% ----------------------------------------------------------------------------------- entry points
+%
+% Each entry point is called through a door in akb_query that checks the arguments first: the rules
+% turn names and literals into atoms (IRIs under every registered prefix) that no budget sees, and
+% rdf11 parses an rdf:XMLLiteral or rdf:HTML value with the SGML parser, whose entity expansion runs in
+% C outside every limit (a 600-character "billion laughs" literal exhausts memory).
+
+%!  entry_argument_limit(-Chars) is det.
+%
+%   The longest name or literal text (and the most digits) an entry point's argument may have.
+entry_argument_limit(1000).
+
+define_entry(M, Q:N/A) :-
+    functor(Head, N, A),
+    (   meta_allowed(Q:Head, _)
+    ->  meta_door(Q, Head, Body)
+    ;   Body = akb_sandbox:entry_call(Q:Head)
+    ),
+    assertz((M:Head :- Body)).
+
+%   The meta entry points keep the client's goal in akb_query, where it was checked.
+meta_door(akb_graph, in_scene(S, G), (akb_sandbox:entry_check(in_scene(S, G)), akb_graph:in_scene(S, akb_query:G))).
+meta_door(akb_explain, explain(G, P), akb_explain:explain(akb_query:G, P)).
+
+% explain/2 proves a door as the entry point behind it, after the same check.
+:- multifile akb_explain:door/2.
+akb_explain:door(akb_query:G, Inner) :-
+    akb_sandbox:door(G, Inner).
+
+door(in_scene(S, G), akb_graph:in_scene(S, akb_query:G)) :- !,
+    entry_check(in_scene(S, G)).
+door(explain(G, P), akb_explain:explain(akb_query:G, P)) :- !.
+door(G, Q:G) :-
+    callable(G), functor(G, N, A),
+    entry_point(Q:N/A), !,
+    entry_check(G).
+
+%!  entry_call(:Goal) is nondet.
+%
+%   Call the entry point Goal (Module:Head) after entry_check/1.
+entry_call(Q:G) :-
+    entry_check(G),
+    call(Q:G).
+
+%!  entry_check(+Head) is det.
+%
+%   Every argument of Head is a variable, a compound, or text and numbers within
+%   entry_argument_limit/1; no argument is a literal that rdf11 would parse as XML or HTML.
+%
+%   @error resource_error(entry_argument) or permission_error(call, sandboxed, xml_literal).
+entry_check(G) :-
+    G =.. [_|Args],
+    entry_argument_limit(Max),
+    maplist(entry_argument(Max), Args).
+
+entry_argument(_, A) :- var(A), !.
+entry_argument(Max, A) :- atom(A), !, atom_length(A, L), within_entry_limit(L, Max).
+entry_argument(Max, A) :- string(A), !, string_length(A, L), within_entry_limit(L, Max).
+entry_argument(Max, A) :- integer(A), !,
+    (   A =:= 0 -> true ; Digits is msb(abs(A)) * 0.302, within_entry_limit(Digits, Max) ).
+entry_argument(_, A) :- number(A), !.
+entry_argument(Max, '^^'(V, T)) :- !, markup_type_refused(T), entry_argument(Max, V).
+entry_argument(Max, literal(type(T, V))) :- !, markup_type_refused(T), entry_argument(Max, V).
+entry_argument(Max, '@'(V, L)) :- !, entry_argument(Max, V), entry_argument(Max, L).
+entry_argument(Max, P:L) :- !, entry_argument(Max, P), entry_argument(Max, L).
+entry_argument(Max, literal(V)) :- !, entry_argument(Max, V).
+entry_argument(_, _).
+
+within_entry_limit(L, Max) :-
+    (   L > Max -> throw(error(resource_error(entry_argument), context(entry_point, Max))) ; true ).
+
+markup_type_refused(T) :-
+    (   nonvar(T), markup_type(T)
+    ->  refuse(xml_literal, "rdf:XMLLiteral and rdf:HTML values are not parsed in queries")
+    ;   true
+    ).
+
+markup_type(_:L) :- !, memberchk(L, ['XMLLiteral', 'HTML']).
+markup_type(T) :- atom(T), ( sub_atom(T, _, _, 0, 'XMLLiteral') ; sub_atom(T, _, _, 0, 'HTML') ), !.
+
+% ----------------------------------------------------------------------------------- arithmetic
+%
+% GMP multiplies and raises to powers in C, where no time limit reaches (7**150000000 ran 4.4 s past a
+% 2 s limit, and writing the result's digits longer still). akb_query's arithmetic evaluates each
+% operation's arguments first and refuses one whose integer result would pass integer_bits_limit/1.
+
+%!  integer_bits_limit(-Bits) is det.
+%
+%   The largest integer arithmetic in a query may make: about 100,000 decimal digits.
+integer_bits_limit(350000).
+
+arithmetic_head(is(_, _)).
+arithmetic_head(_ =:= _).
+arithmetic_head(_ =\= _).
+arithmetic_head(_ < _).
+arithmetic_head(_ > _).
+arithmetic_head(_ =< _).
+arithmetic_head(_ >= _).
+
+define_bounded_arithmetic(M) :-
+    forall(arithmetic_head(Head),
+           ( @(redefine_system_predicate(Head), M),
+             Head =.. [Op, A, B],
+             (   Op == is
+             ->  Body = (akb_sandbox:eval(B, V), A = V)
+             ;   Compare =.. [Op, VA, VB],
+                 Body = (akb_sandbox:eval(A, VA), akb_sandbox:eval(B, VB), Compare)
+             ),
+             assertz((M:Head :- Body)) )).
+
+%!  eval(+Expression, -Value) is det.
+%
+%   Value is Expression evaluated as is/2 does, each operation checked by integer_size_ok/2 first.
+%
+%   @error resource_error(integer_size) with context(Op, Bits) for an operation that would pass the limit.
+eval(E, _) :- var(E), !, instantiation_error(E).
+eval(E, V) :- number(E), !, V = E.
+eval(E, V) :- compound(E), \+ is_list(E), !,
+    compound_name_arguments(E, F, Args),
+    maplist(eval, Args, Vs),
+    integer_size_ok(F, Vs),
+    compound_name_arguments(E1, F, Vs),
+    V is E1.
+eval(E, V) :- V is E.
+
+integer_size_ok(F, [A, B]) :-
+    memberchk(F, [**, ^]), integer_like(A), integer(B), !,
+    bits(A, BA),
+    (   BA =< 1 -> true ; Bits is BA * abs(B), within_bits(F, Bits) ).   % 0, 1 and -1 stay small
+integer_size_ok(<<, [A, B]) :- integer(A), integer(B), !,
+    bits(A, BA), Bits is BA + B, within_bits(<<, Bits).
+integer_size_ok(*, [A, B]) :- integer_like(A), integer_like(B), !,
+    bits(A, BA), bits(B, BB), Bits is BA + BB, within_bits(*, Bits).
+integer_size_ok(_, _).
+
+integer_like(X) :- integer(X), !.
+integer_like(X) :- rational(X).
+
+bits(X, B) :-
+    (   integer(X) -> ( X =:= 0 -> B = 1 ; B is msb(abs(X)) + 1 )
+    ;   rational(X, N, D) -> B is msb(abs(N)) + msb(D) + 2
+    ;   B = 64
+    ).
+
+within_bits(Op, Bits) :-
+    integer_bits_limit(Max),
+    (   Bits > Max -> throw(error(resource_error(integer_size), context(Op, Bits))) ; true ).
 
 % ----------------------------------------------------------------------------------- text budget
 %
@@ -485,6 +634,9 @@ bounded_text_(Term, Max, String) :-
     ).
 
 shrink(T, _, T) :- var(T), !.
+shrink(T, _, S) :- integer(T), T =\= 0, msb(abs(T)) > 3000, !,   % writing its digits would cost more than it says
+    Bits is msb(abs(T)) + 1,
+    format(atom(S), '<an integer of ~D bits>', [Bits]).
 shrink(T, _, S) :- atom(T), !,
     (   atom_length(T, L), L > 80 -> sub_atom(T, 0, 80, _, A), atom_concat(A, '...', S) ; S = T ).
 shrink(T, _, S) :- string(T), !,
