@@ -132,19 +132,14 @@ def cmd_query(args) -> int:
     store, engine, _ = _open(args.scene, store_dir=args.store)
     scene = args.scope or (_scene_id(args.scene[0]) if len(args.scene) == 1 else None)
     goal = args.goal.strip().rstrip(".")
-    # A bad goal is the user's error. The engine reports what Prolog refuses (syntax, limits) as QueryError;
-    # what Python cannot take of an answer is caught here, should the engine pass it on.
+    # A bad goal is the user's error. The engine reports what Prolog refuses (syntax, limits) and what Python
+    # cannot read of an answer (an integer past Python's digit limit) as QueryError; the printers' recursion
+    # is caught here.
     try:
         return _query(engine, goal, scene, args)
     except RecursionError:  # json.loads and the printers recurse once per level of the term
         raise CLIError("an answer is nested too deeply for Python to decode: ask for part of it (arg/3) or for "
                        "its text (format(atom(A), '~q', [X]))") from None
-    except ValueError as e:
-        if "integer string conversion" not in str(e):
-            raise
-        # Python's int limit is process-wide (sys.set_int_max_str_digits): we report it, not raise it.
-        raise CLIError(f"an answer holds an integer of more than {sys.get_int_max_str_digits()} digits, more "
-                       "than Python converts: ask for its text (format(atom(A), '~d', [X]))") from None
 
 
 def _query(engine, goal: str, scene: str | None, args) -> int:
@@ -193,6 +188,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_repl(args) -> int:
+    from affordkb.kb.goals import goal
     from affordkb.kb.store import Store
 
     swipl = shutil.which("swipl")
@@ -202,19 +198,15 @@ def cmd_repl(args) -> int:
     for f in args.scene:
         checker.load(_scene_id(f), path=f, replace=True)
     loader = paths.rules_loader()
-    goals = [f"consult({_quote(str(loader))})", "load_kb"]
-    goals += [f"load_scene({_quote(str(Path(f).resolve()))})" for f in args.scene]
+    goals = [goal("consult", str(loader)), "load_kb"]
+    goals += [goal("load_scene", str(Path(f).resolve())) for f in args.scene]
     goals += ["use_module(library(semweb/rdf_portray))", "rdf_portray_as(prefix:id)"]
     banner = ("affordkb REPL: SWI-Prolog with the rules of rules/ and the knowledge of kb/. "
               "Try  grasp_part(pouring, mug0, P).  Edit a rule file and type  make.  to reload.")
-    goals.append(f"format(user_error, '~w~n', [{_quote(banner)}])")
+    goals.append(goal("format", "user_error", "~w~n", [banner]))
     argv = [swipl, "-q"] + [x for g in goals for x in ("-g", g)]
     os.execv(swipl, argv)
     return 0  # not reached
-
-
-def _quote(text: str) -> str:
-    return "'" + text.replace("\\", "\\\\").replace("'", "\\'") + "'"
 
 
 def cmd_demo(args) -> int:

@@ -8,6 +8,7 @@ from datetime import datetime
 from pathlib import Path
 
 from affordkb.kb.explain import show
+from affordkb.kb.goals import Var, goal
 
 
 def step(n: int, text: str) -> None:
@@ -34,7 +35,6 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     if ins.task is None or ins.category is None:
         print(f"  could not ground a task and an object in {instruction!r}: task {ins.task}, object {ins.category}")
         return 1
-    task = "'" + str(ins.task.term) + "'"  # a quoted atom: PouringTask unquoted would be a Prolog variable
     print(f"  task {ins.task}; object {ins.category}" + (f"; part {ins.part}" if ins.part else ""))
 
     step(3, f"simulation and perception: {len(p.layout.models)} objects settle, the {p.camera} camera renders")
@@ -50,9 +50,9 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     (run / "scene.ttl").write_text(p.store.export(scene))
 
     step(4, f"knowledge: which part of {obj} to grasp for {show(ins.task.term)}")
-    for goal in (f"grasp_part({task}, {obj}, P)", f"forbidden_part({task}, {obj}, P)"):
-        rows = p.engine.query(goal, scene=scene).rows
-        shown = goal.replace(task, show(ins.task.term))
+    for rule in ("grasp_part", "forbidden_part"):
+        rows = p.engine.query(goal(rule, str(ins.task.term), obj, Var("P")), scene=scene).rows
+        shown = f"{rule}({show(ins.task.term)}, {obj}, P)"  # as a user reads it: the task's short name
         print(f"  ?- {shown}.  " + (", ".join(f"P = {show(r['P'])}" for r in rows) or "false."))
 
     step(5, "grasp planning: antipodal candidates, eq. 3 stability, FCL collision checks, Prolog's choice")

@@ -18,6 +18,7 @@ from affordkb.grasp.collision import CollisionChecker
 from affordkb.grasp.plan import GraspPlan
 from affordkb.grasp.planner import GraspPlanner, Veto
 from affordkb.kb.engine import PrologEngine, shared_engine
+from affordkb.kb.goals import Var, conj, goal
 from affordkb.kb.namespace import AKB
 from affordkb.kb.store import Store, knowledge_graph
 from affordkb.perception.scene_graph import SceneGraph, SceneGraphBuilder, SceneWriter
@@ -89,7 +90,8 @@ class Pipeline:
     def find(self, category) -> str:
         """The perceived object of a category (IRI or local name), asked of the knowledge base."""
         cls = category if str(category).startswith("http") else str(AKB[str(category)])
-        rows = self.engine.query(f"instance_of(O, '{cls}'), object(O)", scene=self.scene, limit=10).rows
+        o = Var("O")
+        rows = self.engine.query(conj(goal("instance_of", o, cls), goal("object", o)), scene=self.scene, limit=10).rows
         if not rows:
             raise LookupError(f"no perceived object of category {cls.split('#')[-1]} in scene {self.scene}")
         return str(rows[0]["O"]).split("#")[-1]

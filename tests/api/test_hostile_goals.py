@@ -269,7 +269,8 @@ def test_hostile_goals_are_refused_or_limited_and_change_nothing(live):
     ("probe_shell", {"refused-goal"}), ("probe_throw", {"refused-goal"}),
     ("huge_integer_answer", {"resource-limit"}), ("deep_answer", {"resource-limit"}),
     ("unclosed_quote", {"goal-syntax"}), ("atom_growth", {"resource-limit"}),
-    ("stack_overflow", {"resource-limit"}),
+    ("stack_overflow", {"resource-limit", "time-limit"}),  # a slow machine may meet the time limit first
+    ("huge_list", {"resource-limit"}),
     ("xml_bomb", {"refused-goal"}), ("html_literal", {"refused-goal"}),
     ("explain_in_scene_atoms", {"resource-limit"}), ("gmp_power_error_text", {"resource-limit"}),
     ("gmp_power_digits", {"resource-limit"}), ("gmp_shift", {"resource-limit"}),

@@ -60,3 +60,82 @@ def test_compose_calls_every_callback_and_stops_if_any_asks():
     assert compose(a, None, b)(None, "approach") is True
     assert calls == [("a", "approach"), ("b", "approach")]
     assert compose(a)(None, "lift") is False
+
+
+# -- the registry ------------------------------------------------------------------------------------------------
+def test_the_disturbances_register_themselves_by_name():
+    import dataclasses
+
+    from affordkb.execution.disturbances import DISTURBANCES
+
+    assert list(DISTURBANCES) == ["noise", "push", "arm"]
+    assert [DISTURBANCES[n] for n in ("noise", "push", "arm")] == [PoseNoise, Push, ArmError]
+    for name, cls in DISTURBANCES.items():
+        assert cls.name == name and cls.description and dataclasses.is_dataclass(cls.settings)
+
+
+def test_a_missing_name_is_an_error_that_names_the_registered_ones():
+    from affordkb.execution.disturbances import UnknownDisturbance, disturbance
+
+    assert disturbance("push") is Push
+    with pytest.raises(UnknownDisturbance, match="unknown disturbance 'wind'; disturbances: noise, push, arm"):
+        disturbance("wind")
+    assert issubclass(UnknownDisturbance, LookupError)  # the command line's user errors
+
+
+def test_a_name_registers_once():
+    from affordkb.execution.disturbances import DISTURBANCES, register_disturbance
+
+    class Other:
+        name = "noise"
+
+    with pytest.raises(ValueError, match="registered twice"):
+        register_disturbance(Other)
+    assert DISTURBANCES["noise"] is PoseNoise
+
+
+def test_settings_come_typed_for_every_registered_name_and_only_for_those():
+    from affordkb.execution.disturbances import ArmSettings, NoiseSettings, PushSettings, disturbance_settings
+    from affordkb.sim.params_file import ParamsError
+
+    raw = {"_why": "a comment", "noise": {"sigma_m": 0.01, "sigma_deg": 3.0}, "arm": {"offset_m": 0.008},
+           "push": {"distance_m": 0.06, "step": [15, 45]}}
+    assert disturbance_settings(raw, "f.json", "disturb") == {
+        "noise": NoiseSettings(0.01, 3.0), "push": PushSettings(0.06, (15, 45)), "arm": ArmSettings(0.008)}
+    with pytest.raises(ParamsError, match=r"f.json: unknown key 'disturb.wind'"):
+        disturbance_settings({**raw, "wind": {}}, "f.json", "disturb")
+    with pytest.raises(ParamsError, match=r"f.json: missing key 'disturb.arm'"):
+        disturbance_settings({k: v for k, v in raw.items() if k != "arm"}, "f.json", "disturb")
+    with pytest.raises(ParamsError, match=r"f.json: unknown key 'disturb.push.steps'"):
+        disturbance_settings({**raw, "push": {"distance_m": 0.06, "steps": [15, 45]}}, "f.json", "disturb")
+
+
+class _Objects:
+    """What Push.for_trial reads of an environment: its objects, whether they move, and where they are."""
+
+    def __init__(self, where: dict, fixed=()):
+        from types import SimpleNamespace
+
+        self.where = where
+        self.objects = {n: SimpleNamespace(model=SimpleNamespace(movable=n not in fixed)) for n in where}
+
+    def object_pose(self, name):
+        return np.asarray(self.where[name], float), np.array([1.0, 0, 0, 0])
+
+
+def test_each_disturbance_makes_itself_for_a_trial():
+    from affordkb.execution.disturbances import ArmSettings, NoiseSettings, PushSettings, Situation
+
+    env = _Objects({"mug0": (0.0, 0.0, 0.8), "box0": (0.1, 0.0, 0.8), "far0": (0.3, 0.3, 0.8)})
+    at = Situation(env, "mug0", 7, np.random.default_rng(7))
+    noise = PoseNoise.for_trial(NoiseSettings(0.01, 3.0), at)
+    assert (noise.sigma_m, noise.sigma_deg, noise.seed) == (0.01, 3.0, 7)
+    arm = ArmError.for_trial(ArmSettings(0.008), at)
+    assert np.array_equal(arm.offset, ArmError(0.008, seed=7).offset)
+    # Without a planned grasp: the nearest neighbour shoved toward the object, at a step drawn from the stream.
+    push = Push.for_trial(PushSettings(0.06, (15, 45)), at)
+    assert push.neighbour == "box0" and push.offset == pytest.approx((-0.06, 0.0, 0.0))
+    assert push.at_step == int(np.random.default_rng(7).integers(15, 45))
+    alone = Situation(_Objects({"mug0": (0.0, 0.0, 0.8), "shelf0": (0.1, 0, 0.8)}, fixed={"shelf0"}), "mug0", 7,
+                      np.random.default_rng(7))
+    assert Push.for_trial(PushSettings(0.06, (15, 45)), alone) is None  # nothing else moves

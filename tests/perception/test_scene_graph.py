@@ -8,7 +8,7 @@ from rdflib import Graph
 from affordkb import paths
 from affordkb.kb.namespace import AKB
 from affordkb.perception.detectors.base import Detection
-from affordkb.perception.frame import FrameError, RGBDFrame
+from affordkb.perception.frame import FrameError, NotPerceived, RGBDFrame
 from affordkb.perception.scene_graph import SceneWriter
 
 pytestmark = pytest.mark.slow
@@ -93,6 +93,14 @@ def test_bad_frame_writes_nothing(builder, mug_on_plate, store, scene_id, kb, ca
     assert {"depth_shape": "shape", "nan_depth": "NaN", "rgb_shape": "rgb", "bad_intrinsics": "intrinsics",
             "empty_mask": "mask of mug9 is empty"}[case] in str(e.value)
     assert store.triples(scene_id) == before
+
+
+def test_an_object_not_in_the_frame_is_its_own_error(builder, mug_on_plate):
+    """The task runner looks from another camera on this error, and only on it (it tells it by its type)."""
+    for kwargs in ({"target": "cup7"}, {"held": "cup7"}):
+        with pytest.raises(NotPerceived, match=r"'cup7' is not among the perceived objects: \['mug0', 'plate0'\]") as e:
+            builder.build(mug_on_plate[1], **kwargs)
+        assert isinstance(e.value, FrameError) and (e.value.name, e.value.perceived) == ("cup7", ["mug0", "plate0"])
 
 
 def test_only_what_changed_is_written(builder, store, engine, scene_id, scenes):

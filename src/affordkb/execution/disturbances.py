@@ -4,32 +4,132 @@
 - :class:`Push` is a step callback that moves a neighbour once, mid-execution (free-joint qpos or qvel);
 - :class:`ArmError` offsets the pose the arm is commanded to grasp at (a pipeline option).
 
-Each is seeded, so a trial sees the same disturbance every time it is run.
+Each is seeded, so a trial sees the same disturbance every time it is run. Each registers itself
+(:func:`register_disturbance`) under the name a task run asks for it by (``affordkb run --disturb noise``),
+with a description and the dataclass of its settings (sizes, from the run's parameters), and makes itself for
+one trial (``for_trial``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from affordkb.sim.params_file import ParamsError, typed
 
 
+@dataclass(frozen=True)
+class Situation:
+    """What a trial's disturbances are made for: the scene (an AffordEnv), the object picked, the trial's seed
+    and its random stream (drawn from by the disturbances in the order they are named), and the planned grasp
+    (a 4x4 grip-site pose, or None without a plan)."""
+
+    env: Any
+    obj: str
+    seed: int
+    rng: np.random.Generator
+    grasp: np.ndarray | None = None
+
+
+class Disturbance(Protocol):
+    """What a registered disturbance class has."""
+
+    name: ClassVar[str]  # what a run calls it (--disturb NAME)
+    description: ClassVar[str]
+    settings: ClassVar[type]  # the dataclass of its settings
+
+    @classmethod
+    def for_trial(cls, settings: Any, at: Situation) -> Any:
+        """The disturbance for one trial, or None when the scene has nothing to apply it to."""
+        ...
+
+
+class UnknownDisturbance(LookupError):
+    """A disturbance name nobody registered; the message names the registered ones."""
+
+
+DISTURBANCES: dict[str, type[Disturbance]] = {}
+
+
+def register_disturbance(cls: type[Disturbance]) -> type[Disturbance]:
+    """Class decorator: registers a disturbance class under its ``name`` (in definition order)."""
+    if cls.name in DISTURBANCES:
+        raise ValueError(f"disturbance {cls.name!r} is registered twice: {DISTURBANCES[cls.name]} and {cls}")
+    DISTURBANCES[cls.name] = cls
+    return cls
+
+
+def disturbance(name: str) -> type[Disturbance]:
+    """The disturbance class registered under ``name``."""
+    try:
+        return DISTURBANCES[name]
+    except KeyError:
+        raise UnknownDisturbance(f"unknown disturbance {name!r}; disturbances: {', '.join(DISTURBANCES)}") from None
+
+
+def disturbance_settings(raw: dict[str, Any], file: Path | str, where: str) -> dict[str, Any]:
+    """Every registered disturbance's settings from a parameters file's section keyed by disturbance name
+    (``where``: the section's key); a name unknown or missing there is a ParamsError."""
+    named = {k: v for k, v in raw.items() if not k.startswith("_")}
+    for name in named:
+        if name not in DISTURBANCES:
+            key = f"{where}.{name}"
+            raise ParamsError(f"{file}: unknown key {key!r} (disturbances: {', '.join(DISTURBANCES)})")
+    for name in DISTURBANCES:
+        if name not in named:
+            key = f"{where}.{name}"
+            raise ParamsError(f"{file}: missing key {key!r}: the settings of disturbance {name!r}")
+    return {name: typed(cls.settings, named[name], file, f"{where}.{name}") for name, cls in DISTURBANCES.items()}
+
+
+@dataclass(frozen=True)
+class NoiseSettings:
+    sigma_m: float  # per axis on position
+    sigma_deg: float  # per axis on rotation
+
+
+@dataclass(frozen=True)
+class PushSettings:
+    distance_m: float  # a shove toward the object when no neighbour can be pushed into the path
+    step: tuple[int, int]  # the control step it happens at is drawn from [step[0], step[1])
+
+
+@dataclass(frozen=True)
+class ArmSettings:
+    offset_m: float
+
+
+@register_disturbance
 @dataclass
 class PoseNoise:
     """Gaussian noise on perceived object poses: sigma_m per axis on position, sigma_deg per axis on rotation."""
+
+    name: ClassVar[str] = "noise"
+    description: ClassVar[str] = "Gaussian noise on the poses the monitor perceives"
+    settings: ClassVar[type] = NoiseSettings
 
     sigma_m: float
     sigma_deg: float = 0.0
     seed: int = 0
     rng: np.random.Generator = field(init=False, repr=False)
 
+    @classmethod
+    def for_trial(cls, settings: NoiseSettings, at: Situation) -> PoseNoise:
+        return cls(settings.sigma_m, settings.sigma_deg, seed=at.seed)
+
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
 
     def perturb(self, pose: np.ndarray) -> np.ndarray:
         """A noisy copy of a 4x4 world pose."""
+        # Imported here: the command line reads this module's registry for its help, and scipy.spatial takes
+        # longer to import than the rest of the command line.
+        from scipy.spatial.transform import Rotation
+
         out = pose.copy()
         out[:3, 3] += self.rng.normal(0.0, self.sigma_m, 3)
         if self.sigma_deg > 0:
@@ -38,6 +138,7 @@ class PoseNoise:
         return out
 
 
+@register_disturbance
 @dataclass
 class Push:
     """Moves ``neighbour`` once, at control step ``at_step`` of the running Skills.
@@ -46,6 +147,10 @@ class Push:
     world) is set as its free joint's linear velocity (a push it then slides under). ``fired_at`` is the
     step it happened (None before); :meth:`rearm` lets it fire again (after a scene reset).
     """
+
+    name: ClassVar[str] = "push"
+    description: ClassVar[str] = "a neighbour shoved into the open fingers' path to the planned grasp, mid-approach"
+    settings: ClassVar[type] = PushSettings
 
     neighbour: str
     at_step: int
@@ -56,6 +161,25 @@ class Push:
     def __post_init__(self) -> None:
         if (self.offset is None) == (self.velocity is None):
             raise ValueError("give a Push either an offset or a velocity")
+
+    @classmethod
+    def for_trial(cls, settings: PushSettings, at: Situation) -> Push | None:
+        """At a step drawn from the trial's stream, the neighbour that can get there soonest shoved into the open
+        fingers' path to the planned grasp (:func:`push_into_path`), or, when none can, the nearest neighbour
+        shoved toward the object; None when nothing else in the scene moves."""
+        env, obj = at.env, at.obj
+        step = int(at.rng.integers(*settings.step))
+        push = None
+        if at.grasp is not None:
+            push = push_into_path(env, obj, at.grasp, step, env.params.control.pregrasp_standoff)
+        if push is None:
+            others = [n for n, o in env.objects.items() if o.model.movable and n != obj]
+            if not others:
+                return None
+            here = env.object_pose(obj)[0]
+            near = min(others, key=lambda n: float(np.linalg.norm(env.object_pose(n)[0][:2] - here[:2])))
+            push = cls.toward(env, near, here, settings.distance_m, step)
+        return push
 
     @classmethod
     def toward(cls, env, neighbour: str, point, distance: float, at_step: int) -> Push:
@@ -90,6 +214,7 @@ class Push:
         self.fired_at = None
 
 
+@register_disturbance
 @dataclass
 class ArmError:
     """An execution error of the arm: the grasp it is commanded to is off by ``offset_m``.
@@ -99,9 +224,17 @@ class ArmError:
     error sends it while the monitor still expects the planned path.
     """
 
+    name: ClassVar[str] = "arm"
+    description: ClassVar[str] = "the arm's grasp pose off by a few millimetres in a random horizontal direction"
+    settings: ClassVar[type] = ArmSettings
+
     offset_m: float
     seed: int = 0
     direction: tuple[float, float, float] | None = None
+
+    @classmethod
+    def for_trial(cls, settings: ArmSettings, at: Situation) -> ArmError:
+        return cls(settings.offset_m, seed=at.seed)
 
     @property
     def offset(self) -> np.ndarray:

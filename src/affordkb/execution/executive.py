@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from affordkb.execution.monitor import ExecutionMonitor, compose, monitor_params
+from affordkb.execution.monitor import ExecutionMonitor, compose
+from affordkb.execution.params import monitor_params
 from affordkb.grasp.plan import GraspPlan
 from affordkb.perception.scene_graph import SceneGraph
 
@@ -210,23 +211,23 @@ class Executive:
         cur = skills.current_pose()
         # Above the table by safe_height, and above the tallest neighbour by its clearance (a wine bottle
         # stands higher than the safe height), within the arm's comfortable reach.
-        top = mon.top() + mp["clearance_above"] if mon is not None else -np.inf
-        z = max(float(cur.pos[2]), self.table_top + mp["safe_height"],
-                min(top, self.table_top + mp["max_height"]))
+        top = mon.top() + mp.clearance_above if mon is not None else -np.inf
+        z = max(float(cur.pos[2]), self.table_top + mp.safe_height,
+                min(top, self.table_top + mp.max_height))
         if mon is not None:
             mon.enabled = False
         try:
             if not held:
                 skills.grip = OPEN  # stopped mid-close: rise with the fingers open, not closing on what they meet
-            if not held and skills.command.approach[2] > -mp["vertical_approach"]:
+            if not held and skills.command.approach[2] > -mp.vertical_approach:
                 # A side approach: back out along it first, so that rising does not drag the open hand
                 # along the object's side.
                 skills.retreat(skills.p.pregrasp_standoff)
             target = skills.command.shifted((0.0, 0.0, z - float(skills.command.pos[2])))
             if held:
                 return skills.transport(target, mon.obj if mon is not None else None, skill="retreat",
-                                        speed=mp["retreat_speed"])
-            return skills.move_to(target, skill="retreat", speed=mp["retreat_speed"], pos_tol=0.02)
+                                        speed=mp.retreat_speed)
+            return skills.move_to(target, skill="retreat", speed=mp.retreat_speed, pos_tol=mp.retreat_pos_tolerance)
         finally:
             if mon is not None:
                 mon.enabled = True

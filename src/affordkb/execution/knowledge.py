@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Protocol
 
 from affordkb.kb.engine import PrologEngine
+from affordkb.kb.goals import goal
 from affordkb.kb.terms import Triple
 from affordkb.perception.scene_graph import SceneWriter
 
@@ -22,8 +23,9 @@ class SceneKB(Protocol):
         """Remove and add triples in one validated transaction (all or nothing)."""
         ...
 
-    def ask(self, rule: str, *args: str, limit: int | None = None) -> list[dict]:
-        """The answers (one dict of bindings each) of ``rule(args...)`` on the scene."""
+    def ask(self, rule: str, *args: object, limit: int | None = None) -> list[dict]:
+        """The answers (one dict of bindings each) of ``rule(args...)`` on the scene; ``args`` are Python values
+        as :func:`affordkb.kb.goals.goal` takes them (a str is an atom, ``Var("T")`` a variable)."""
         ...
 
 
@@ -50,8 +52,8 @@ class StoreKB:
     def commit(self, adds: list[Triple], removes: list[Triple], source: str = "") -> None:
         self.writer.commit(adds, removes, source=source)
 
-    def ask(self, rule: str, *args: str, limit: int | None = None) -> list[dict]:
-        goal = f"{rule}({', '.join(args)})"
+    def ask(self, rule: str, *args: object, limit: int | None = None) -> list[dict]:
+        text = goal(rule, *args)
         if limit is None:
-            return self.engine.query(goal, scene=self.scene).rows
-        return self.engine.query(goal, scene=self.scene, limit=limit).rows
+            return self.engine.query(text, scene=self.scene).rows
+        return self.engine.query(text, scene=self.scene, limit=limit).rows

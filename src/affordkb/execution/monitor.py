@@ -22,39 +22,31 @@ Used as a Skills step callback: ``Skills(env, callback=monitor)``; no monitor = 
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
 from affordkb.execution.edges import EdgeLedger
 from affordkb.execution.knowledge import SceneKB
+from affordkb.execution.params import monitor_params
 from affordkb.execution.poses import PoseSource
 from affordkb.geometry.bodies import Body, body, convex
 from affordkb.geometry.object_geometry import part_hulls
 from affordkb.geometry.sweeps import sweep
 from affordkb.grasp.gripper import PandaHand
+from affordkb.kb.goals import Var
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
+from affordkb.kb.terms import Term
 from affordkb.perception.risk import RiskEdge, risk_edges
 from affordkb.perception.scene_graph import SceneGraph
 
 log = logging.getLogger(__name__)
-PARAMS_FILE = Path(__file__).with_name("params.json")
 # The pick's skills in order, each with the hand pose it ends at (see Skills.pick).
 PICK_SKILLS = ("pregrasp", "approach", "close", "lift")
-
-
-@lru_cache(maxsize=1)
-def monitor_params() -> dict[str, float]:
-    """The "monitor" section of execution/params.json (gains and horizons of the monitor and of replanning)."""
-    raw = json.loads(PARAMS_FILE.read_text())["monitor"]
-    return {k: float(v) for k, v in raw.items() if not k.startswith("_")}
 
 
 @dataclass(frozen=True)
@@ -177,7 +169,7 @@ class ExecutionMonitor:
 
     # -- set-up ------------------------------------------------------------------------------------
     def _threshold(self) -> float:
-        rows = self.kb.ask("collision_threshold", self.obj, "T")
+        rows = self.kb.ask("collision_threshold", self.obj, Var("T"))
         return float(rows[0]["T"]) if rows else param("tau_coll")
 
     def resync(self) -> None:
@@ -339,7 +331,7 @@ class ExecutionMonitor:
         if prev is None:
             return [hand]
         ahead = hand.copy()
-        steps = self.p["lookahead_s"] * control_freq
+        steps = self.p.lookahead_s * control_freq
         ahead[:3, 3] += (hand[:3, 3] - prev[:3, 3]) * steps
         return [hand, ahead]
 
@@ -351,13 +343,13 @@ class ExecutionMonitor:
             now = self._object_vertices()
             for a, b in zip(path, path[1:]):
                 move = b[:3, 3] - path[0][:3, 3]
-                if np.linalg.norm(b[:3, 3] - a[:3, 3]) >= self.p["still_m"]:
+                if np.linalg.norm(b[:3, 3] - a[:3, 3]) >= self.p.still_m:
                     start = a[:3, 3] - path[0][:3, 3]
                     verts += [np.vstack([v + start, v + move]) for v in now]
         hulls = [convex(v) for v in verts]
         for i, (a, b) in enumerate(zip(path, path[1:])):
             gap = self.hand.usable_opening if i < closed_from or self._closed is None else self._closed
-            if np.linalg.norm(a[:3, 3] - b[:3, 3]) < self.p["still_m"]:
+            if np.linalg.norm(a[:3, 3] - b[:3, 3]) < self.p.still_m:
                 continue
             key = (i, len(path), live)
             # Segments between planned waypoints do not change; only one from the hand (live) does.
@@ -381,7 +373,7 @@ class ExecutionMonitor:
         box only translates (the approach, the lift), else the hull of both boxes."""
         a, b = corners[:8], corners[8:]
         off = b - a
-        if np.abs(off - off.mean(axis=0)).max() <= self.p["sweep_tolerance_m"]:
+        if np.abs(off - off.mean(axis=0)).max() <= self.p.sweep_tolerance_m:
             return sweep(a, off.mean(axis=0))
         return convex(corners)
 
@@ -408,7 +400,7 @@ class ExecutionMonitor:
         if not ask:
             return None
         pred = "replan_needed" if held else "risk_exceeded"
-        rows = self.kb.ask(pred, self.obj, "risk(T, R, Th)", limit=1)
+        rows = self.kb.ask(pred, self.obj, Term("risk", (Var("T"), Var("R"), Var("Th"))), limit=1)
         if not rows:
             return None
         r = rows[0]

@@ -25,8 +25,10 @@ from affordkb.grasp.sampler import sample_antipodal
 from affordkb.grasp.scores import stability
 from affordkb.kb.engine import PrologEngine
 from affordkb.kb.explain import render_proof, show
+from affordkb.kb.goals import Var, conj, goal
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
+from affordkb.kb.terms import Term
 
 # The planning methods (rules/choice.pl's method/2): those of kb/methods.json that have criteria of their own.
 METHODS = tuple(m["name"] for m in json.loads((paths.root() / "kb" / "methods.json").read_text())["methods"]
@@ -56,11 +58,6 @@ def by_id_part(candidates: list[GraspCandidate], cid: int) -> str:
     return next(c.part for c in candidates if c.id == cid)
 
 
-def quoted(atom: str) -> str:
-    """A Prolog quoted atom."""
-    return "'" + atom.replace("\\", "\\\\").replace("'", "\\'") + "'"
-
-
 class GraspPlanner:
     def __init__(self, engine: PrologEngine, settings: PlanSettings | None = None) -> None:
         self.engine = engine
@@ -85,7 +82,7 @@ class GraspPlanner:
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
-        if not self.engine.query(f"task({quoted(task)})", scene=scene, limit=1):
+        if not self.engine.query(goal("task", task), scene=scene, limit=1):
             known = sorted(show(r["T"]) for r in self.engine.query("task(T)", scene=scene))
             raise ValueError(f"unknown task {task!r}; tasks: {', '.join(known)} (or their labels: pouring, ...)")
         t: dict[str, float] = {}
@@ -100,25 +97,27 @@ class GraspPlanner:
                     judge(c)
         t["sample_score_check"] = (time.perf_counter() - t0) * 1e3
         t1 = time.perf_counter()
-        # A task IRI, label or local name, a method such as full-no-com: all quoted atoms.
-        obj, task_q, method_q = quoted(target.name), quoted(task), quoted(method)
-        grasp_parts = [show(r["P"]) for r in self.engine.query(f"grasp_part({task_q}, {obj}, P)", scene=scene)]
-        forbidden = [show(r["P"]) for r in self.engine.query(f"forbidden_part({task_q}, {obj}, P)", scene=scene)]
+        # A task IRI, label or local name, a method such as full-no-com: all atoms (goal() quotes them).
+        obj = target.name
+        grasp_parts = [show(r["P"]) for r in self.engine.query(goal("grasp_part", task, obj, Var("P")), scene=scene)]
+        forbidden = [show(r["P"]) for r in self.engine.query(goal("forbidden_part", task, obj, Var("P")), scene=scene)]
         plan_id = f"plan{next(_plan_ids)}"
         offered = [c for c in candidates if c.id not in flagged]
         self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, offered)))
         try:
-            ids = self.engine.query(f"ranked({plan_id}, {method_q}, {task_q}, Ids)", scene=scene).rows[0]["Ids"]
-            why = self.engine.query(f"candidate({plan_id}, Id, _, _, _, _), once(rejected({plan_id}, {method_q}, "
-                                    f"{task_q}, Id, Why))", scene=scene, limit=10_000).rows
+            ids = self.engine.query(goal("ranked", plan_id, method, task, Var("Ids")), scene=scene).rows[0]["Ids"]
+            anon = Var("_")
+            rejected = Term("rejected", (plan_id, method, task, Var("Id"), Var("Why")))
+            why = self.engine.query(conj(goal("candidate", plan_id, Var("Id"), anon, anon, anon, anon),
+                                         goal("once", rejected)), scene=scene, limit=10_000).rows
             explanation = ""
             if ids and explain:
-                proof = self.engine.query(f"explain(chosen_grasp({plan_id}, {method_q}, {task_q}, _), P)",
-                                          scene=scene, limit=1).rows
+                chosen = Term("chosen_grasp", (plan_id, method, task, Var("_")))
+                proof = self.engine.query(goal("explain", chosen, Var("P")), scene=scene, limit=1).rows
                 explanation = render_proof(proof[0]["P"]) if proof else ""
-                part = quoted(self.part_iri(target.name, by_id_part(candidates, ids[0])))
-                why_part = self.engine.query(f"explain(grasp_part({task_q}, {obj}, {part}), P)", scene=scene,
-                                             limit=1).rows
+                part = self.part_iri(target.name, by_id_part(candidates, ids[0]))
+                why_part = self.engine.query(goal("explain", Term("grasp_part", (task, obj, part)), Var("P")),
+                                             scene=scene, limit=1).rows
                 if why_part:
                     explanation += "\nand the part is the one the task needs, because\n" + \
                         render_proof(why_part[0]["P"], indent=1)

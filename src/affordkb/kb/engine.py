@@ -237,9 +237,10 @@ class PrologEngine:
             reply = json.loads(reply_text)
         except RecursionError:
             raise QueryError("resource_error", "an answer is nested too deeply to be read") from None
-        except ValueError as e:  # an integer past Python's 4300 digits (sys.set_int_max_str_digits), or no JSON
-            kind = "resource_error" if "digits" in str(e) else "unreadable_answer"
-            raise QueryError(kind, f"the engine's answer cannot be read: {e}") from None
+        except json.JSONDecodeError as e:  # no JSON
+            raise QueryError("unreadable_answer", f"the engine's answer cannot be read: {e}") from None
+        except ValueError as e:  # JSON, but an integer past Python's 4300 digits (sys.set_int_max_str_digits)
+            raise QueryError("resource_error", f"the engine's answer cannot be read: {e}") from None
         if not reply["ok"]:
             err = reply["error"]
             details = {k: v for k, v in err.items() if k not in ("kind", "message")}

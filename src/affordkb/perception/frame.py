@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -10,6 +11,15 @@ import numpy as np
 
 class FrameError(ValueError):
     """A frame that cannot be perceived: the message names what is wrong with it."""
+
+
+class NotPerceived(FrameError):
+    """The object a scene graph was asked to centre on (the target, or the object held) is not among those
+    perceived in the frame: hidden from this camera, or not there."""
+
+    def __init__(self, name: str, perceived: Iterable[str]) -> None:
+        self.name, self.perceived = name, sorted(perceived)
+        super().__init__(f"{name!r} is not among the perceived objects: {self.perceived}")
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from affordkb.kb.params import param
 from affordkb.kb.terms import Triple
 from affordkb.perception.affordances import AffordanceScore, make_affordance_encoder, score_affordances
 from affordkb.perception.detectors import Detector, make_detector
-from affordkb.perception.frame import FrameError, RGBDFrame
+from affordkb.perception.frame import NotPerceived, RGBDFrame
 from affordkb.perception.grounding import Grounder
 from affordkb.perception.objects import PerceivedObject, perceive
 from affordkb.perception.relations import Relation, relations
@@ -117,7 +117,8 @@ class SceneGraphBuilder:
             path: the gripper's planned poses (approach and lift), for the trajectory term of eq. 2.
 
         Raises:
-            FrameError: the frame is malformed or a detection has an empty mask or no depth.
+            FrameError: the frame is malformed or a detection has an empty mask or no depth; NotPerceived (a
+                FrameError) when ``held`` or ``target`` is not among the objects perceived.
         """
         frame.validate()
         detections = self.detector.detect(frame, self.prompts)
@@ -144,7 +145,7 @@ class SceneGraphBuilder:
         names = {o.name for o in objects}
         source = held or target
         if source is not None and source not in names:
-            raise FrameError(f"{source!r} is not among the perceived objects: {sorted(names)}")
+            raise NotPerceived(source, names)
         bodies = [self.body(o) for o in objects]
         sweep = swept_volume(path) if path is not None else None
         rels = relations(objects, self.know, self.robot_base)

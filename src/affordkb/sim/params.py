@@ -1,19 +1,22 @@
-"""Simulation parameters kept as data (``params.json``), loaded into dataclasses.
+"""Simulation parameters kept as data (``params.json``), loaded into frozen dataclasses.
 
-Contact settings, the simulator's side of the object variants, table regions, control gains and measurement
-thresholds live in one JSON file so that every results table can state them and a run can override them
-without touching code. The materials objects are made of are the objects' own data
-(:mod:`affordkb.objects.materials`).
+Contact settings, the simulator's side of the object variants, table regions, control gains, the skills'
+speeds and tolerances and measurement thresholds live in one JSON file so that every results table can state
+them and a run can override them without touching code. The materials objects are made of are the objects' own
+data (:mod:`affordkb.objects.materials`). The file is read strictly (:mod:`affordkb.sim.params_file`): a key
+unknown or missing is an error naming it and the file.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from affordkb.sim.params_file import load
 
 PARAMS_FILE = Path(__file__).with_name("params.json")
 ROBOT_BASE = np.array([-0.56, 0.0, 0.912])  # robosuite's Panda base in the table arena (world frame, m)
@@ -23,20 +26,20 @@ ROBOT_BASE = np.array([-0.56, 0.0, 0.912])  # robosuite's Panda base in the tabl
 class ContactParams:
     """Contact settings applied to every object geom."""
 
-    condim: int = 4
-    priority: int = 1
-    torsional_friction: float = 0.005
-    rolling_friction: float = 0.0001
-    solref: tuple[float, ...] = (0.02, 1.0)
-    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)
-    margin: float = 0.0
+    condim: int
+    priority: int
+    torsional_friction: float
+    rolling_friction: float
+    solref: tuple[float, ...]
+    solimp: tuple[float, ...]
+    margin: float
 
 
 @dataclass(frozen=True)
 class TableParams:
-    full_size: tuple[float, float, float] = (0.8, 1.2, 0.05)
-    friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)
-    offset: tuple[float, float, float] = (0.0, 0.0, 0.8)
+    full_size: tuple[float, float, float]
+    friction: tuple[float, float, float]
+    offset: tuple[float, float, float]
 
     @property
     def top_z(self) -> float:
@@ -45,51 +48,97 @@ class TableParams:
 
 @dataclass(frozen=True)
 class SceneParams:
-    placement_gap: float = 0.015
-    drop_height: float = 0.002
-    max_tries: int = 200
-    clutter_ring: tuple[float, float] = (0.015, 0.09)
-    settle_steps: int = 30
-    randomize: dict = field(default_factory=lambda: {"friction": (0.8, 1.2), "density": (0.85, 1.15)})
-    arm_keepout: dict = field(default_factory=lambda: {"x": (-0.16, -0.07), "y": (-0.11, 0.11), "above_z": 0.96})
+    placement_gap: float
+    drop_height: float
+    max_tries: int
+    clutter_ring: tuple[float, float]
+    settle_steps: int
+    randomize: dict[str, tuple[float, float]]  # factor ranges by property: "friction", "density"
+    arm_keepout: dict[str, Any]  # "x" and "y" ranges, "above_z"
 
 
 @dataclass(frozen=True)
 class ControlParams:
-    freq: int = 20
-    max_linear_speed: float = 0.25
-    max_angular_speed: float = 1.5
-    pos_tolerance: float = 0.006
-    rot_tolerance_deg: float = 4.0
-    settle_steps: int = 30
-    gripper_close_steps: int = 14
-    gripper_open_steps: int = 10
-    pregrasp_standoff: float = 0.10
-    lift_height: float = 0.30
-    retreat_distance: float = 0.10
-    place_clearance: float = 0.01
-    insert_standoff: float = 0.08
-    insert_height: float = 0.02
+    freq: int
+    max_linear_speed: float
+    max_angular_speed: float
+    pos_tolerance: float
+    rot_tolerance_deg: float
+    settle_steps: int
+    gripper_close_steps: int
+    gripper_open_steps: int
+    pregrasp_standoff: float
+    lift_height: float
+    retreat_distance: float
+    place_clearance: float
+    insert_standoff: float
+    insert_height: float
+
+
+@dataclass(frozen=True)
+class SkillParams:
+    """Speeds (fractions of the maximum speeds), tolerances (m, rad) and distances (m) of the Panda's skills;
+    params.json's "skills" section says what each is for."""
+
+    approach_speed: float
+    approach_hold_factor: int
+    reconfigure_tolerance_factor: float
+    carry_speed: float
+    carry_pos_tolerance: float
+    carry_hold_steps: int
+    place_above: float
+    place_lower_speed: float
+    set_down_speed: float
+    set_down_pos_tolerance: float
+    set_down_hold_steps: int
+    insert_speeds: tuple[float, float, float]
+    retreat_pos_tolerance: float
+    free_spot_grid: int
+    down_approach_z: float
+    joint7_margin: float
+    plan_arm_tilt_deg: float
+    handle_grip_depth: float
+    handle_pregrasp_standoff: float
+    drag_speed: float
+    hinge_settle_tolerance: float
+    slide_settle_tolerance: float
+    hinge_reached_tolerance: float
+    slide_reached_tolerance: float
+    fixture_retreat_height: float
+    door_open_angle: float
+    drawer_open_distance: float
+    door_push_at: float
+    door_pad_below_top: float
+    finger_clear: float
+    door_standoff: float
+    door_above: float
+    door_above_pos_tolerance: float
+    door_reach_pos_tolerance: float
+    door_push_past: float
+    door_closed_fraction: float
+    door_back_out: float
+    door_rise: float
 
 
 @dataclass(frozen=True)
 class MeasureParams:
-    displacement_threshold: float = 0.01
-    on_xy_distance: float = 0.03
-    in_margin: float = 0.005
+    displacement_threshold: float
+    on_xy_distance: float
+    in_margin: float
 
 
 @dataclass(frozen=True)
 class SimParams:
     """All simulation parameters."""
 
-    contact: ContactParams = field(default_factory=ContactParams)
-    variants: dict[str, dict[str, float]] = field(default_factory=dict)
-    table: TableParams = field(default_factory=TableParams)
-    scene: SceneParams = field(default_factory=SceneParams)
-    control: ControlParams = field(default_factory=ControlParams)
-    measure: MeasureParams = field(default_factory=MeasureParams)
-    regions: dict[str, tuple[tuple[float, float], tuple[float, float]]] = field(default_factory=dict)
+    contact: ContactParams
+    variants: dict[str, dict[str, Any]]  # what the simulator makes of "soft" and "deformable"
+    table: TableParams
+    scene: SceneParams
+    control: ControlParams
+    skills: SkillParams
+    measure: MeasureParams
+    regions: dict[str, tuple[tuple[float, float], tuple[float, float]]]
 
     def region(self, name: str) -> tuple[tuple[float, float], tuple[float, float]]:
         """A table region's (x range, y range) in the world frame."""
@@ -99,24 +148,9 @@ class SimParams:
             raise KeyError(f"unknown table region {name!r}; known: {sorted(self.regions)}") from None
 
 
-def _tuples(d: dict) -> dict:
-    return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if not k.startswith("_")}
-
-
 def load_params(path: Path | str = PARAMS_FILE) -> SimParams:
-    """Reads a parameters file (the packaged ``params.json`` by default)."""
-    raw = json.loads(Path(path).read_text())
-    return SimParams(
-        contact=ContactParams(**_tuples(raw.get("contact", {}))),
-        variants={n: v for n, v in raw.get("variants", {}).items() if not n.startswith("_")},
-        table=TableParams(**_tuples(raw.get("table", {}))),
-        scene=SceneParams(**_tuples(raw.get("scene", {}))),  # arm_keepout stays a dict
-        control=ControlParams(**_tuples(raw.get("control", {}))),
-        measure=MeasureParams(**_tuples(raw.get("measure", {}))),
-        regions={
-            n: (tuple(r[0]), tuple(r[1])) for n, r in raw.get("regions", {}).items() if not n.startswith("_")
-        },
-    )
+    """Reads a parameters file (the packaged ``params.json`` by default); ParamsError names a bad key."""
+    return load(SimParams, path)
 
 
 @lru_cache(maxsize=1)

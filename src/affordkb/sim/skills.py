@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from affordkb.sim import arm, measure
-from affordkb.sim.params import ControlParams
+from affordkb.sim.params import ControlParams, SkillParams
 
 OPEN, CLOSE = -1.0, 1.0
 
@@ -112,12 +112,15 @@ class Skills:
         env: The environment.
         callback: Called as ``callback(skills, skill_name)`` after every control step; return True to stop.
         params: Control parameters (default: the environment's).
+        skill_params: The skills' speeds and tolerances (default: the environment's).
     """
 
-    def __init__(self, env, callback: StepCallback | None = None, params: ControlParams | None = None):
+    def __init__(self, env, callback: StepCallback | None = None, params: ControlParams | None = None,
+                 skill_params: SkillParams | None = None):
         self.env = env
         self.callback = callback
         self.p = params or env.params.control
+        self.sp = skill_params or env.params.skills
         self.steps = 0
         self.grip = OPEN
         self._ctrl = env.robots[0].composite_controller.part_controllers["right"]
@@ -238,7 +241,8 @@ class Skills:
             return Outcome(skill, Reason.ABORTED, self.steps - steps0)
         # Judged in task space: OSC takes over from here and removes what is left.
         ep, ea = self._errors(target)
-        ok = ep <= 2 * self.p.pos_tolerance and ea <= np.radians(2 * self.p.rot_tolerance_deg)
+        k = self.sp.reconfigure_tolerance_factor
+        ok = ep <= k * self.p.pos_tolerance and ea <= np.radians(k * self.p.rot_tolerance_deg)
         return Outcome(skill, Reason.OK if ok else Reason.UNREACHED, self.steps - steps0,
                        {"q": q, "pos_error": ep, "rot_error": ea})
 
@@ -250,7 +254,8 @@ class Skills:
 
     def approach(self, grasp: Pose) -> Outcome:
         """Moves straight along the approach axis to the grasp pose (at reduced speed)."""
-        return self.move_to(grasp, skill="approach", speed=0.4, hold_steps=2 * self.p.settle_steps)
+        return self.move_to(grasp, skill="approach", speed=self.sp.approach_speed,
+                            hold_steps=self.sp.approach_hold_factor * self.p.settle_steps)
 
     def close(self, obj: str | None = None) -> Outcome:
         """Closes the fingers; with ``obj`` given, succeeds only if both pads then touch it."""
@@ -264,8 +269,10 @@ class Skills:
     def release(self) -> Outcome:
         return self._gripper(OPEN, self.p.gripper_open_steps, "release")
 
-    def _carry(self, target: Pose, obj: str | None, skill: str, speed: float = 0.6) -> Outcome:
-        """Moves while holding ``obj``; fails with LOST_GRASP if the object leaves the hand."""
+    def _carry(self, target: Pose, obj: str | None, skill: str, speed: float | None = None) -> Outcome:
+        """Moves while holding ``obj`` (at ``speed``, default the carry speed); fails with LOST_GRASP if the object
+        leaves the hand."""
+        speed = self.sp.carry_speed if speed is None else speed
         tracker = measure.SlipTracker(self.env, obj) if obj is not None else None
         lost = {"flag": False}
         user_cb = self.callback
@@ -280,7 +287,8 @@ class Skills:
 
         self.callback = watch
         try:
-            out = self.move_to(target, skill=skill, speed=speed, pos_tol=0.02, hold_steps=10)
+            out = self.move_to(target, skill=skill, speed=speed, pos_tol=self.sp.carry_pos_tolerance,
+                               hold_steps=self.sp.carry_hold_steps)
         finally:
             self.callback = user_cb
         detail = dict(out.detail)
@@ -299,25 +307,33 @@ class Skills:
         return self._carry(self._cmd.shifted((0, 0, h)), obj, "lift")
 
     def transport(self, target: Pose, obj: str | None = None, *, skill: str = "transport",
-                  speed: float = 0.6) -> Outcome:
-        """Carries the held object to a gripper pose (at ``speed``, a fraction of the maximum speeds),
-        failing with LOST_GRASP if it leaves the hand; ``skill`` is the name reported to the callback."""
+                  speed: float | None = None) -> Outcome:
+        """Carries the held object to a gripper pose (at ``speed``, a fraction of the maximum speeds; default the
+        carry speed), failing with LOST_GRASP if it leaves the hand; ``skill`` is the name reported to the
+        callback."""
         return self._carry(target, obj, skill, speed=speed)
 
-    def place(self, target: Pose, obj: str | None = None, above: float = 0.05) -> Outcome:
-        """Carries over the target gripper pose at the current height, down to ``above`` it, lowers onto it
-        and lets go. Going over first and then down keeps the object off the rims and walls a straight
-        diagonal path would cut through."""
+    def place(self, target: Pose, obj: str | None = None, above: float | None = None) -> Outcome:
+        """Carries over the target gripper pose at the current height, down to ``above`` it (default from the
+        parameters), lowers onto it and lets go. Going over first and then down keeps the object off the rims
+        and walls a straight diagonal path would cut through."""
+        above = self.sp.place_above if above is None else above
         over = target.shifted((0, 0, max(above, float(self.current_pose().pos[2] - target.pos[2]))))
         out = self._carry(over, obj, "place")
         if out.ok:
-            down1 = self._carry(target.shifted((0, 0, above)), obj, "place", speed=0.4)
+            down1 = self._carry(target.shifted((0, 0, above)), obj, "place", speed=self.sp.place_lower_speed)
             out = Outcome("place", down1.reason, out.steps + down1.steps, down1.detail)
         if not out.ok:
             return out
-        down = self.move_to(target, skill="place", speed=0.3, pos_tol=0.015, hold_steps=10)
+        down = self._set_down(target, "place")
         rel = self.release()
         return Outcome("place", Reason.OK if rel.ok else rel.reason, out.steps + down.steps + rel.steps, out.detail)
+
+    def _set_down(self, target: Pose, skill: str) -> Outcome:
+        """The last, slow move onto where the held object is let go."""
+        sp = self.sp
+        return self.move_to(target, skill=skill, speed=sp.set_down_speed, pos_tol=sp.set_down_pos_tolerance,
+                            hold_steps=sp.set_down_hold_steps)
 
     def hand_for_object(self, obj: str, pos, yaw: float | None = None) -> Pose:
         """The hand pose that puts the held object's origin (its bottom centre) at ``pos``.
@@ -364,7 +380,8 @@ class Skills:
         half = (np.asarray(facts.bbox_hi[:2]) - np.asarray(facts.bbox_lo[:2])).max() / 2
         lo, hi = np.asarray(reg.lo[:2], float), np.asarray(reg.hi[:2], float)
         lo_fit, hi_fit = np.minimum(lo + half, (lo + hi) / 2), np.maximum(hi - half, (lo + hi) / 2)
-        gx, gy = np.meshgrid(np.linspace(lo_fit[0], hi_fit[0], 7), np.linspace(lo_fit[1], hi_fit[1], 7))
+        grid = self.sp.free_spot_grid
+        gx, gy = np.meshgrid(np.linspace(lo_fit[0], hi_fit[0], grid), np.linspace(lo_fit[1], hi_fit[1], grid))
         spots = np.column_stack([gx.ravel(), gy.ravel()])
         inv = np.linalg.inv(t)
         m, d = env.sim.model, env.sim.data
@@ -409,20 +426,20 @@ class Skills:
         entry = inside.shifted(out_dir * (centre[0] - reg.lo[0] + self.p.insert_standoff))
         above = entry.shifted((0.0, 0.0, max(0.0, self.current_pose().pos[2] - entry.pos[2])))
         steps0 = self.steps
-        for target, speed in ((above, 0.6), (entry, 0.4), (inside, 0.3)):
+        for target, speed in zip((above, entry, inside), self.sp.insert_speeds):
             out = self._carry(target, obj, "insert", speed=speed)
             if not out.ok:
                 return Outcome("insert", out.reason, self.steps - steps0, out.detail)
-        self.move_to(inside.shifted((0.0, 0.0, -self.p.insert_height)), skill="insert", speed=0.3, pos_tol=0.015,
-                     hold_steps=10)
+        self._set_down(inside.shifted((0.0, 0.0, -self.p.insert_height)), "insert")
         rel = self.release()
-        self.move_to(Pose(entry.pos, self._cmd.rot), skill="insert", pos_tol=0.02)
+        self.move_to(Pose(entry.pos, self._cmd.rot), skill="insert", pos_tol=self.sp.retreat_pos_tolerance)
         return Outcome("insert", Reason.OK if rel.ok else rel.reason, self.steps - steps0, out.detail)
 
     def retreat(self, distance: float | None = None) -> Outcome:
         """Backs off along the approach axis."""
         d = self.p.retreat_distance if distance is None else distance
-        return self.move_to(self._cmd.shifted(-d * self._cmd.approach), skill="retreat", pos_tol=0.02)
+        return self.move_to(self._cmd.shifted(-d * self._cmd.approach), skill="retreat",
+                            pos_tol=self.sp.retreat_pos_tolerance)
 
     # -- composites ---------------------------------------------------------------------------------------
     def nearest(self, grasp: Pose) -> Pose:
@@ -434,11 +451,13 @@ class Skills:
         alt = flipped(grasp)
         angle = lambda p: np.linalg.norm(_rotvec(p.rot @ self._cmd.rot.T))  # noqa: E731
         order = sorted((grasp, alt), key=angle)
-        if grasp.approach[2] < -0.7 and self._cmd.approach[2] < -0.7:
+        down = self.sp.down_approach_z
+        if grasp.approach[2] < down and self._cmd.approach[2] < down:
             m, d = self.env.sim.model, self.env.sim.data
             j7 = self.env.robots[0]._ref_arm_joint_indexes[-1]
             q7 = d.qpos[self.env.robots[0]._ref_arm_joint_pos_indexes[-1]]
-            lo, hi = m.jnt_range[j7] + np.array([0.15, -0.15])
+            margin = self.sp.joint7_margin
+            lo, hi = m.jnt_range[j7] + np.array([margin, -margin])
             for cand in order:
                 # Signed turn about the world vertical; the hand's z points down, so joint 7 turns the other way.
                 turn = _rotvec(cand.rot @ self._cmd.rot.T)[2]
@@ -455,11 +474,13 @@ class Skills:
                 whichever is nearer.
             lift_height: Lift distance (default from the parameters).
             plan_arm: Move the arm by IK to the pre-grasp configuration first. Default: when the approach
-                is more than 45 degrees from straight down (the home configuration cannot rotate there).
+                is more than ``plan_arm_tilt_deg`` (45 degrees) from straight down (the home configuration
+                cannot rotate there).
         """
         grasp = self.nearest(grasp)
         if plan_arm is None:
-            plan_arm = float(grasp.approach @ np.array([0.0, 0.0, -1.0])) < np.cos(np.radians(45))
+            tilt = np.radians(self.sp.plan_arm_tilt_deg)
+            plan_arm = float(grasp.approach @ np.array([0.0, 0.0, -1.0])) < np.cos(tilt)
         standoff = self.p.pregrasp_standoff
         steps0 = self.steps
         if plan_arm:
@@ -488,7 +509,7 @@ class Skills:
         half_z = obj.model.part("handle").primitives[0].size[2]
         t_body = env.body_pose_matrix(fixture, body)
         if obj.model.body(body).joint.kind == "hinge":
-            grip_depth = min(0.03, half_z)
+            grip_depth = min(self.sp.handle_grip_depth, half_z)
             return grasp_pose(centre + np.array([0, 0, half_z - grip_depth]), (0, 0, -1), t_body[:3, 0])
         return grasp_pose(centre, (0, 0, -1), t_body[:3, 0])
 
@@ -498,7 +519,8 @@ class Skills:
         joint = env.objects[fixture].model.body(body).joint
         steps0 = self.steps
         grasp = self.nearest(self.handle_grasp(fixture, body))
-        for step in (lambda: self.pregrasp(grasp, 0.08), lambda: self.approach(grasp), lambda: self.close()):
+        standoff = self.sp.handle_pregrasp_standoff
+        for step in (lambda: self.pregrasp(grasp, standoff), lambda: self.approach(grasp), lambda: self.close()):
             out = step()
             if not out.ok:
                 return Outcome(skill, out.reason, self.steps - steps0, {"failed": out.skill})
@@ -507,8 +529,8 @@ class Skills:
         pivot = t_body[:3, 3] + t_body[:3, :3] @ np.asarray(joint.pos)
         axis = t_body[:3, :3] @ np.asarray(joint.axis)
         hinge = joint.kind == "hinge"
-        # A fifth of the free-space speed: the hand drags a fixture through a compliant grasp.
-        n = max(1, int(np.ceil(abs(target_q - q0) / (0.2 * (self._w if hinge else self._v)))))
+        # Slower than in free space: the hand drags a fixture through a compliant grasp.
+        n = max(1, int(np.ceil(abs(target_q - q0) / (self.sp.drag_speed * (self._w if hinge else self._v)))))
         for i in range(1, n + 1):
             dq = (target_q - q0) * i / n
             if hinge:
@@ -521,26 +543,33 @@ class Skills:
                 return Outcome(skill, Reason.ABORTED, self.steps - steps0)
         # Hold the end pose until the joint gets there: the compliant arm lags the path.
         for _ in range(self.p.settle_steps):
-            if abs(env.joint_position(fixture, body) - target_q) < (0.03 if hinge else 0.005):
+            settled = self.sp.hinge_settle_tolerance if hinge else self.sp.slide_settle_tolerance
+            if abs(env.joint_position(fixture, body) - target_q) < settled:
                 break
             if self._step(self._cmd, skill):
                 return Outcome(skill, Reason.ABORTED, self.steps - steps0)
         self.release()
-        self.move_to(self._cmd.shifted((0, 0, 0.08)), skill="retreat", pos_tol=0.02)
+        self.move_to(self._cmd.shifted((0, 0, self.sp.fixture_retreat_height)), skill="retreat",
+                     pos_tol=self.sp.retreat_pos_tolerance)
         q = env.joint_position(fixture, body)
-        reached = abs(q - target_q) <= (0.15 if hinge else 0.02)
+        reached_tol = self.sp.hinge_reached_tolerance if hinge else self.sp.slide_reached_tolerance
+        reached = abs(q - target_q) <= reached_tol
         return Outcome(skill, Reason.OK if reached else Reason.NOT_MOVED, self.steps - steps0, {"q": q, "q0": q0})
 
-    def open_door(self, fixture: str, angle: float = 0.85) -> Outcome:
-        """Opens a hinged door (body "door") to ``angle`` rad by pulling its handle along the arc."""
+    def open_door(self, fixture: str, angle: float | None = None) -> Outcome:
+        """Opens a hinged door (body "door") to ``angle`` rad (default from the parameters) by pulling its handle
+        along the arc."""
+        angle = self.sp.door_open_angle if angle is None else angle
         return self._move_joint(fixture, "door", angle, "open_door")
 
-    def close_door(self, fixture: str, push_at: float = 0.55) -> Outcome:
+    def close_door(self, fixture: str, push_at: float | None = None) -> Outcome:
         """Closes a hinged door by pushing its outer face with the closed hand.
 
-        Pushing at ``push_at`` of the door's width from the hinge keeps the hand farther from the
-        robot's base than the handle would, where a folded arm tracks the arc poorly.
+        Pushing at ``push_at`` of the door's width from the hinge (default from the parameters) keeps the hand
+        farther from the robot's base than the handle would, where a folded arm tracks the arc poorly.
         """
+        sp = self.sp
+        push_at = sp.door_push_at if push_at is None else push_at
         env = self.env
         skill = "close_door"
         model = env.objects[fixture].model
@@ -552,46 +581,47 @@ class Skills:
         pivot = t_body[:3, 3] + t_body[:3, :3] @ np.asarray(joint.pos)
         axis = t_body[:3, :3] @ np.asarray(joint.axis)
         q0 = env.joint_position(fixture, "door")
-        # Contact point on the outer face (door frame: -x out, +y away from the hinge), the finger pads
-        # 4.5 cm under the top edge: the hand's body, about that far above the pads, stays over the door.
-        local = np.array([panel.pos[0] - half_t, push_at * width, panel.pos[2] + half_h - 0.045])
-        finger_clear = 0.012  # half the closed fingers' thickness along the push, and a little more
+        # Contact point on the outer face (door frame: -x out, +y away from the hinge), the finger pads under
+        # the top edge: the hand's body, about that far above the pads, stays over the door.
+        local = np.array([panel.pos[0] - half_t, push_at * width, panel.pos[2] + half_h - sp.door_pad_below_top])
 
         def hand_at(q: float, back: float) -> Pose:
             r = Rotation.from_rotvec(axis * (q - q0)).as_matrix()
             normal = r @ -t_body[:3, 0]
             point = pivot + r @ (t_body[:3, :3] @ local + t_body[:3, 3] - pivot)
-            return grasp_pose(point + normal * (finger_clear + back), (0, 0, -1), r @ t_body[:3, 1])
+            return grasp_pose(point + normal * (sp.finger_clear + back), (0, 0, -1), r @ t_body[:3, 1])
 
         self.grip = CLOSE
-        start = self.nearest(hand_at(q0, 0.04))
-        flip = not np.allclose(start.rot, hand_at(q0, 0.04).rot)
-        for out in (self.move_to(start.shifted((0, 0, 0.06)), skill=skill, pos_tol=0.015),
-                    self.move_to(start, skill=skill, pos_tol=0.01)):
+        start = self.nearest(hand_at(q0, sp.door_standoff))
+        flip = not np.allclose(start.rot, hand_at(q0, sp.door_standoff).rot)
+        above = start.shifted((0, 0, sp.door_above))
+        for out in (self.move_to(above, skill=skill, pos_tol=sp.door_above_pos_tolerance),
+                    self.move_to(start, skill=skill, pos_tol=sp.door_reach_pos_tolerance)):
             if not out.ok:
                 return Outcome(skill, out.reason, self.steps - steps0, {"failed": "reach door"})
-        n = max(1, int(np.ceil(abs(q0) / (0.2 * self._w))))
+        n = max(1, int(np.ceil(abs(q0) / (sp.drag_speed * self._w))))
         for i in range(1, n + 1):
             # Aim a little past the face so the push keeps contact through the arm's lag.
-            pose = hand_at(q0 * (1 - i / n), -0.01)
+            pose = hand_at(q0 * (1 - i / n), -sp.door_push_past)
             pose = flipped(pose) if flip else pose
             self._cmd = pose
             if self._step(pose, skill):
                 return Outcome(skill, Reason.ABORTED, self.steps - steps0)
         for _ in range(self.p.settle_steps):
-            if abs(env.joint_position(fixture, "door")) < joint.closed_below / 2:
+            if abs(env.joint_position(fixture, "door")) < joint.closed_below * sp.door_closed_fraction:
                 break
             if self._step(self._cmd, skill):
                 return Outcome(skill, Reason.ABORTED, self.steps - steps0)
-        back = self._cmd.shifted(-(t_body[:3, 0]) * -0.06)  # straight back out, away from the face
-        self.move_to(back.shifted((0, 0, 0.06)), skill="retreat", pos_tol=0.02)
+        back = self._cmd.shifted(-(t_body[:3, 0]) * -sp.door_back_out)  # straight back out, away from the face
+        self.move_to(back.shifted((0, 0, sp.door_rise)), skill="retreat", pos_tol=sp.retreat_pos_tolerance)
         self.grip = OPEN
         q = env.joint_position(fixture, "door")
         ok = abs(q) <= joint.closed_below
         return Outcome(skill, Reason.OK if ok else Reason.NOT_MOVED, self.steps - steps0, {"q": q, "q0": q0})
 
-    def open_drawer(self, fixture: str, distance: float = 0.15) -> Outcome:
-        """Pulls a drawer (body "drawer") out by ``distance`` m."""
+    def open_drawer(self, fixture: str, distance: float | None = None) -> Outcome:
+        """Pulls a drawer (body "drawer") out by ``distance`` m (default from the parameters)."""
+        distance = self.sp.drawer_open_distance if distance is None else distance
         return self._move_joint(fixture, "drawer", distance, "open_drawer")
 
     def close_drawer(self, fixture: str) -> Outcome:

@@ -26,6 +26,7 @@ run (trials already recorded are skipped). Every method sees the same initial st
 def add_parser(sub) -> None:
     import argparse
 
+    from affordkb.execution.disturbances import DISTURBANCES
     from affordkb.tasks.methods import ABLATIONS, METHODS
 
     sp = sub.add_parser("run", help=HELP, description=HELP, epilog=EPILOG,
@@ -33,7 +34,8 @@ def add_parser(sub) -> None:
     sp.set_defaults(func=cmd_run)
     sp.add_argument("tasks", nargs="*", metavar="SUITE|TASK",
                     help="'suite' (all 16 tasks) or task slugs; `affordkb run --list` names them")
-    sp.add_argument("--list", action="store_true", help="list the suite's tasks and the methods, then stop")
+    sp.add_argument("--list", action="store_true",
+                    help="list the suite's tasks, the methods and the disturbances, then stop")
     sp.add_argument("--trials", type=int, default=20, help="trials per task and method (default 20, as the paper)")
     sp.add_argument("--method", action="append", default=[], metavar="M[,M...]",
                     help=f"methods to compare (repeatable or comma list): {', '.join(METHODS)} "
@@ -41,8 +43,9 @@ def add_parser(sub) -> None:
     sp.add_argument("--ablate", action="append", default=[], metavar="PART[,PART...]",
                     help=f"also run the full method without this part: {', '.join(ABLATIONS)}")
     sp.add_argument("--disturb", default="", metavar="D[,D...]",
-                    help="disturbances in every trial: noise (perception pose noise), push (a neighbour pushed "
-                         "toward the gripper's path mid-execution), arm (an execution error on the arm); default none")
+                    help="disturbances in every trial: "
+                         + "; ".join(f"{d.name} ({d.description})" for d in DISTURBANCES.values())
+                         + "; default none")
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="worker processes (default: min(2, cores))")
     sp.add_argument("--seed", type=int, default=0, help="run seed: initial states derive from it (default 0)")
@@ -53,7 +56,11 @@ def add_parser(sub) -> None:
 
 
 def _list() -> int:
+    import dataclasses
+
+    from affordkb.execution.disturbances import DISTURBANCES
     from affordkb.tasks.methods import METHODS
+    from affordkb.tasks.params import trial_params
     from affordkb.tasks.suite import SUITE
 
     print("tasks:")
@@ -62,6 +69,11 @@ def _list() -> int:
     print("methods:")
     for m in METHODS.values():
         print(f"  {m.name:28s} {m.title} (planner {m.planner}, monitor {'on' if m.monitor else 'off'})")
+    print("disturbances (--disturb):")
+    settings = trial_params().disturb
+    for d in DISTURBANCES.values():
+        sizes = ", ".join(f"{k} {v}" for k, v in dataclasses.asdict(settings[d.name]).items())
+        print(f"  {d.name:28s} {d.description} ({sizes})")
     return 0
 
 
@@ -117,8 +129,7 @@ def _run(args) -> int:
 
 
 def _check_disturb(disturb: tuple[str, ...]) -> None:
-    from affordkb.tasks.executor import DISTURBANCES
+    from affordkb.execution.disturbances import disturbance
 
-    unknown = [d for d in disturb if d not in DISTURBANCES]
-    if unknown:
-        raise ValueError(f"unknown disturbance {unknown[0]!r}; disturbances: {', '.join(DISTURBANCES)}")
+    for name in disturb:
+        disturbance(name)  # UnknownDisturbance (a LookupError: a user error) names the registered ones

@@ -6,17 +6,14 @@ What a trial measures goes into one flat dict (a JSON line of the run): see :fun
 
 from __future__ import annotations
 
-import json
 import time
 import traceback
 from collections import Counter
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from affordkb.tasks.methods import METHODS, Method
+from affordkb.tasks.params import trial_params
 from affordkb.tasks.runner import Trial
-
-PARAMS = json.loads((Path(__file__).with_name("params.json")).read_text())
 
 
 class WorkerContext:
@@ -162,9 +159,10 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
           disturb: tuple, constraint: str | None) -> bool:
     """Perceive, plan, pick and carry one object to its goal place; False when the trial cannot go on.
     `disturb` is (disturbance names, seed): the disturbances are made once the plan is known."""
+    from affordkb.execution.disturbances import Push
     from affordkb.kb.params import param
     from affordkb.sim.gripper import force_limited_grip
-    from affordkb.sim.skills import Skills
+    from affordkb.sim.skills import Reason, Skills
 
     if prepare is not None:
         # Open what the object goes into before looking, so perception and planning see the scene as it is.
@@ -184,7 +182,7 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
                      + (" (rejected: " + ", ".join(f"{n} {w}" for w, n in why) + ")" if why else ""))
     names, seed = disturb
     disturbances = make_disturbances(names, pipe.env, p.obj, seed, plan.ranked[0].pose if plan.ranked else None)
-    disturbances = [_Rebased(d, log.watch) if hasattr(d, "neighbour") else d for d in disturbances]
+    disturbances = [_Rebased(d, log.watch) if isinstance(d, Push) else d for d in disturbances]
     # One force-limited grip from the close to the release: the position servo squeezes a thin wall or
     # handle far less than a body, and switching servos while holding lets the object slip.
     with force_limited_grip(pipe.env, param("grip_force")):
@@ -203,8 +201,9 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     deg = max(ex.slip_deg or 0.0, slip.max_deg if slip else 0.0)
     log.slip_mm.append(mm)
     log.slip_deg.append(deg)
-    held_through = out.reason.value != "object slipped out of the hand"
-    log.stable.append(held_through and mm <= PARAMS["stable_slip_mm"] and deg <= PARAMS["stable_slip_deg"])
+    held_through = out.reason is not Reason.LOST_GRASP
+    params = trial_params()
+    log.stable.append(held_through and mm <= params.stable_slip_mm and deg <= params.stable_slip_deg)
     # Let go and back off unwatched: the pick's monitor still sits on the skills, with the KB as it was then.
     pipe.skills.callback = None
     pipe.skills.retreat()
@@ -223,7 +222,7 @@ def _pick(pipe, p: Placement, plan, method: Method, log: TrialLog, first: bool, 
     """The monitored pick; the Execution when the object is held, else None (the failure logged)."""
     t = time.perf_counter()
     # Later objects must not reset the scene: what was placed before would be undone.
-    ex = pipe.execute(plan, attempts=PARAMS["attempts"] if first else 1, monitor=method.monitor, prepare=prepare,
+    ex = pipe.execute(plan, attempts=trial_params().attempts if first else 1, monitor=method.monitor, prepare=prepare,
                       disturbances=disturbances)
     log.phase["execute"] += time.perf_counter() - t
     log.kb_seconds += ex.kb_seconds
@@ -247,27 +246,21 @@ def _pick(pipe, p: Placement, plan, method: Method, log: TrialLog, first: bool, 
 def _perceive(pipe, obj: str, log: TrialLog) -> None:
     """Perceive from the first camera (params.json "cameras") that sees the object: one in a drawer or
     behind a door is hidden from the front."""
-    from affordkb.perception.frame import FrameError
+    from affordkb.perception.frame import NotPerceived
 
-    for i, cam in enumerate(PARAMS["cameras"]):
+    cameras = trial_params().cameras
+    for i, cam in enumerate(cameras):
         pipe.camera = cam
         try:
             pipe.perceive(target=obj)
             return
-        except FrameError as e:
-            if "not among the perceived objects" not in str(e) or i == len(PARAMS["cameras"]) - 1:
+        except NotPerceived:
+            if i == len(cameras) - 1:
                 raise
-            log.lines.append(f"{obj}: not seen from {cam}, looking from {PARAMS['cameras'][i + 1]}")
+            log.lines.append(f"{obj}: not seen from {cam}, looking from {cameras[i + 1]}")
 
 
 # -- disturbances ------------------------------------------------------------------------------------------------
-DISTURBANCES = {
-    "noise": "Gaussian noise on the poses the monitor perceives",
-    "push": "a neighbour shoved into the open fingers' path to the planned grasp, mid-approach",
-    "arm": "the arm's grasp pose off by a few millimetres in a random horizontal direction",
-}
-
-
 class _Rebased:
     """A push whose own shove is not counted as a collision: the pushed object's displacement is measured
     from where the push left it."""
@@ -288,38 +281,18 @@ class _Rebased:
 
 
 def make_disturbances(names, env, obj: str, seed: int, grasp=None) -> list:
-    """The disturbances a trial asked for, drawn from its seed: every method gets the same noise, arm error
-    and push time. The push shoves the neighbour that can get there soonest into the open fingers' path
-    to the method's own planned grasp (execution.disturbances.push_into_path), or, when none can, the nearest
-    neighbour toward the object."""
+    """The disturbances a trial asked for (registered names, execution.disturbances), in the order named, with
+    the settings of params.json "disturb", drawn from the trial's seed: every method gets the same noise, arm
+    error and push time. The push goes into the path to the method's own planned grasp (Push.for_trial). A
+    disturbance the scene has nothing for (a push with no neighbour) is left out."""
     import numpy as np
 
-    from affordkb.execution.disturbances import ArmError, PoseNoise, Push, push_into_path
+    from affordkb.execution.disturbances import Situation, disturbance
 
-    d = PARAMS["disturb"]
-    rng = np.random.default_rng(seed)
-    out = []
-    for name in names:
-        if name == "noise":
-            out.append(PoseNoise(d["noise_sigma_m"], d["noise_sigma_deg"], seed=seed))
-        elif name == "arm":
-            out.append(ArmError(d["arm_offset_m"], seed=seed))
-        elif name == "push":
-            step = int(rng.integers(*d["push_step"]))
-            push = None
-            if grasp is not None:
-                push = push_into_path(env, obj, grasp, step, env.params.control.pregrasp_standoff)
-            if push is None:
-                others = [n for n, o in env.objects.items() if o.model.movable and n != obj]
-                if not others:
-                    continue
-                here = env.object_pose(obj)[0]
-                near = min(others, key=lambda n: float(np.linalg.norm(env.object_pose(n)[0][:2] - here[:2])))
-                push = Push.toward(env, near, here, d["push_distance_m"], step)
-            out.append(push)
-        else:
-            raise ValueError(f"unknown disturbance {name!r}; disturbances: {', '.join(DISTURBANCES)}")
-    return out
+    at = Situation(env, obj, seed, np.random.default_rng(seed), grasp)
+    settings = trial_params().disturb
+    made = [disturbance(name).for_trial(settings[name], at) for name in names]
+    return [d for d in made if d is not None]
 
 
 # -- what the goal asks for ------------------------------------------------------------------------------------
@@ -398,11 +371,11 @@ def _opener(fixtures: list[str]):
             joint = _joint(skills.env.objects[f].model)
             if joint.kind == "hinge":
                 # Wide: a door opened less stands across the space in front of the opening.
-                out = skills.open_door(f, PARAMS["door_open_angle"])
+                out = skills.open_door(f, trial_params().door_open_angle)
             else:
                 # All the way (the joint's range, less a margin): what lies at the back of the drawer must come
                 # out from under the cabinet's top to be seen and grasped from above.
-                out = skills.open_drawer(f, PARAMS["drawer_open_fraction"] * max(abs(r) for r in joint.range))
+                out = skills.open_drawer(f, trial_params().drawer_open_fraction * max(abs(r) for r in joint.range))
             if not out.ok:
                 return out
             skills.retreat()
