@@ -1,6 +1,8 @@
 import itertools
 import os
+import socket
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -40,3 +42,33 @@ def cli_env():
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", "")
     return env
+
+
+@pytest.fixture
+def listener():
+    """A loopback port that accepts connections and never answers (a stalling context server); its peers."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(16)
+    srv.settimeout(0.2)
+    seen: list = []
+    held: list = []
+    stop = threading.Event()
+
+    def accept():
+        while not stop.is_set():
+            try:
+                conn, peer = srv.accept()
+            except OSError:
+                continue
+            seen.append(peer)
+            held.append(conn)  # never answered, never closed until the test ends
+
+    t = threading.Thread(target=accept, daemon=True)
+    t.start()
+    yield f"127.0.0.1:{srv.getsockname()[1]}", seen
+    stop.set()
+    t.join(timeout=2)
+    for c in held:
+        c.close()
+    srv.close()

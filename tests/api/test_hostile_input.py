@@ -4,8 +4,6 @@ full), answers fast, fetches nothing, and leaves the store as it was. Against a 
 from __future__ import annotations
 
 import json
-import socket
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -22,36 +20,6 @@ def scene_text(client, sid: str) -> str:
     r = client.get(f"/scenes/{sid}", headers={"Accept": "application/n-triples"})
     assert r.status_code == 200, r.text
     return "".join(sorted(r.text.splitlines(keepends=True)))
-
-
-@pytest.fixture
-def listener():
-    """A loopback port that accepts connections and never answers (a stalling context server); its peers."""
-    srv = socket.socket()
-    srv.bind(("127.0.0.1", 0))
-    srv.listen(16)
-    srv.settimeout(0.2)
-    seen: list = []
-    held: list = []
-    stop = threading.Event()
-
-    def accept():
-        while not stop.is_set():
-            try:
-                conn, peer = srv.accept()
-            except OSError:
-                continue
-            seen.append(peer)
-            held.append(conn)  # never answered, never closed until the test ends
-
-    t = threading.Thread(target=accept, daemon=True)
-    t.start()
-    yield f"127.0.0.1:{srv.getsockname()[1]}", seen
-    stop.set()
-    t.join(timeout=2)
-    for c in held:
-        c.close()
-    srv.close()
 
 
 @pytest.fixture

@@ -2,8 +2,6 @@
 N-Triples is read by a linear parser whose errors name the line; the store stays as it was on every refusal."""
 
 import json
-import socket
-import threading
 
 import pytest
 from rdflib import BNode, Graph, Literal, URIRef
@@ -16,33 +14,6 @@ from affordkb.kb.store import canonical
 
 CTX = {"akb": str(AKB), "xsd": "http://www.w3.org/2001/XMLSchema#"}
 GOOD = "@prefix akb: <https://w3id.org/affordkb#> .\nakb:mug0 a akb:Mug .\n"
-
-
-@pytest.fixture
-def listener():
-    """A loopback port that accepts connections and never answers; the list of peers that connected."""
-    srv = socket.socket()
-    srv.bind(("127.0.0.1", 0))
-    srv.listen(16)
-    srv.settimeout(0.2)
-    seen: list = []
-    stop = threading.Event()
-
-    def accept():
-        while not stop.is_set():
-            try:
-                conn, peer = srv.accept()
-            except OSError:
-                continue
-            seen.append(peer)
-            conn.close()
-
-    t = threading.Thread(target=accept, daemon=True)
-    t.start()
-    yield f"127.0.0.1:{srv.getsockname()[1]}", seen
-    stop.set()
-    t.join(timeout=2)
-    srv.close()
 
 
 def remote_documents(where: str, secret_file: str) -> dict:
