@@ -96,7 +96,7 @@ def test_a_name_registers_once():
 
 def test_settings_come_typed_for_every_registered_name_and_only_for_those():
     from affordkb.execution.disturbances import ArmSettings, NoiseSettings, PushSettings, disturbance_settings
-    from affordkb.sim.params_file import ParamsError
+    from affordkb.params_file import ParamsError
 
     raw = {"_why": "a comment", "noise": {"sigma_m": 0.01, "sigma_deg": 3.0}, "arm": {"offset_m": 0.008},
            "push": {"distance_m": 0.06, "step": [15, 45]}}

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from affordkb.execution.params import PARAMS_FILE, load_execution_params, monitor_params
-from affordkb.sim.params_file import ParamsError
+from affordkb.params_file import ParamsError
 
 
 def test_the_packaged_monitor_settings_load():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from affordkb.execution.disturbances import ArmError, NoiseSettings, PoseNoise, Push, PushSettings
-from affordkb.sim.params_file import ParamsError
+from affordkb.params_file import ParamsError
 from affordkb.tasks.params import PARAMS_FILE, load_trial_params, trial_params
 
 

@@ -19,7 +19,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from affordkb.sim.params_file import ParamsError, typed
+from affordkb.params_file import ParamsError, typed
 
 
 @dataclass(frozen=True)

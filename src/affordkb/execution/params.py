@@ -1,6 +1,6 @@
 """The execution monitor's and the executive's settings (``params.json`` beside this module), typed.
 
-Read strictly (:mod:`affordkb.sim.params_file`): a key unknown or missing is an error naming it and the file.
+Read strictly (:mod:`affordkb.params_file`): a key unknown or missing is an error naming it and the file.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from affordkb.sim.params_file import load
+from affordkb.params_file import load
 
 PARAMS_FILE = Path(__file__).with_name("params.json")
 

@@ -1,6 +1,6 @@
 """How a task trial is judged and how hard it tries (``params.json`` beside this module), typed.
 
-Read strictly (:mod:`affordkb.sim.params_file`): a key unknown or missing is an error naming it and the file.
+Read strictly (:mod:`affordkb.params_file`): a key unknown or missing is an error naming it and the file.
 The settings of the disturbances a run may add are typed by the disturbance registry
 (:mod:`affordkb.execution.disturbances`), one entry per registered name.
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from affordkb.execution.disturbances import disturbance_settings
-from affordkb.sim.params_file import load
+from affordkb.params_file import load
 
 PARAMS_FILE = Path(__file__).with_name("params.json")
 
