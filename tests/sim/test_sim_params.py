@@ -8,8 +8,8 @@ from dataclasses import dataclass, fields
 
 import pytest
 
+from affordkb.params_file import ParamsError, load
 from affordkb.sim.params import PARAMS_FILE, SkillParams, load_params
-from affordkb.sim.params_file import ParamsError, load
 
 
 @dataclass(frozen=True)

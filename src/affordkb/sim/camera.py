@@ -17,6 +17,8 @@ from robosuite.utils.camera_utils import (
     get_real_depth_map,
 )
 
+from affordkb.sim.depth_noise import DepthNoise
+
 
 @dataclass(frozen=True)
 class Frame:
@@ -85,12 +87,18 @@ class Cameras:
         env: An :class:`~affordkb.sim.env.AffordEnv` built with an offscreen renderer.
         width, height: Image size (at most the model's offscreen buffer, 640 x 480 by default).
         fast: Turn off shadows and reflections (they dominate offscreen cost on the CPU).
+        depth_noise: A sensor noise model every rendered depth image goes through (None: exact depth). The
+            segmentation stays the true surface's labels.
+        seed: Seeds the cameras' own Generator, which draws the depth noise: one seed, one sequence of images.
     """
 
-    def __init__(self, env, width: int = 256, height: int = 256, fast: bool = False):
+    def __init__(self, env, width: int = 256, height: int = 256, fast: bool = False,
+                 depth_noise: DepthNoise | None = None, seed: int | None = None):
         self.env = env
         self.width, self.height = width, height
         self.fast = fast
+        self.depth_noise = depth_noise
+        self.rng = np.random.default_rng(seed)
         if env.sim._render_context_offscreen is None:
             raise RuntimeError("the environment has no offscreen renderer (has_offscreen_renderer=False)")
 
@@ -132,6 +140,8 @@ class Cameras:
                 dep = np.flipud(get_real_depth_map(sim, raw)).astype(np.float32)
                 if dep.ndim == 3:
                     dep = dep[..., 0]
+                if self.depth_noise is not None:
+                    dep = self.depth_noise.apply(dep, self.rng)
             else:
                 img = out
             img = np.ascontiguousarray(np.flipud(img)) if rgb else None

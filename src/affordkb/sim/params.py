@@ -3,7 +3,7 @@
 Contact settings, the simulator's side of the object variants, table regions, control gains, the skills'
 speeds and tolerances and measurement thresholds live in one JSON file so that every results table can state
 them and a run can override them without touching code. The materials objects are made of are the objects' own
-data (:mod:`affordkb.objects.materials`). The file is read strictly (:mod:`affordkb.sim.params_file`): a key
+data (:mod:`affordkb.objects.materials`). The file is read strictly (:mod:`affordkb.params_file`): a key
 unknown or missing is an error naming it and the file.
 """
 
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from affordkb.sim.params_file import load
+from affordkb.params_file import load
 
 PARAMS_FILE = Path(__file__).with_name("params.json")
 ROBOT_BASE = np.array([-0.56, 0.0, 0.912])  # robosuite's Panda base in the table arena (world frame, m)
@@ -128,6 +128,21 @@ class MeasureParams:
 
 
 @dataclass(frozen=True)
+class DepthNoiseParams:
+    """A Kinect-like depth sensor's noise (sim/depth_noise.py); params.json's "depth_noise" section says what
+    each is for. Lengths in m, shifts in pixels; quantisation_inverse_step (m^-1) is None for no quantisation."""
+
+    axial_a: float
+    axial_b: float
+    axial_c: float
+    lateral_sigma_px: float
+    edge_jump: float
+    edge_drop_probability: float
+    dropout_probability: float
+    quantisation_inverse_step: float | None
+
+
+@dataclass(frozen=True)
 class SimParams:
     """All simulation parameters."""
 
@@ -138,6 +153,7 @@ class SimParams:
     control: ControlParams
     skills: SkillParams
     measure: MeasureParams
+    depth_noise: DepthNoiseParams
     regions: dict[str, tuple[tuple[float, float], tuple[float, float]]]
 
     def region(self, name: str) -> tuple[tuple[float, float], tuple[float, float]]:
