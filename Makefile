@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-EXTRAS := sim,perception,api,dev
+EXTRAS := sim,perception,pose,api,dev
 STAMP  := $(VENV)/.installed
 
 .PHONY: demo test test-quick lint bench system venv clean

@@ -5,6 +5,8 @@ sh:datatype, sh:nodeKind, sh:in, counts and numeric ranges on simple paths). The
 into Python checks, and a change is checked only at the nodes it touches and the nodes that point at
 them, so a control step's ten-triple update costs microseconds, not a whole-graph SHACL run. Shapes
 that use any other SHACL term are refused when loaded, so no constraint is ever silently ignored.
+sh:datatype also checks the lexical forms of our datatypes: akb:Vector3 and akb:Pose (3 and 7 numbers), and
+akb:Covariance6 (36 finite numbers, symmetric, with a non-negative diagonal), saying which entry is wrong.
 tests/kb/test_validation.py checks that pyshacl, the reference implementation, agrees.
 """
 
@@ -28,10 +30,15 @@ from affordkb.kb.terms import Triple
 SH = Namespace("http://www.w3.org/ns/shacl#")
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_NUMBER_RE = re.compile(_NUMBER)  # one number, with fullmatch
 _LEXICAL = {
     AKB.Vector3: re.compile(rf"^{_NUMBER} {_NUMBER} {_NUMBER}$"),
     AKB.Pose: re.compile(rf"^{_NUMBER}(?: {_NUMBER}){{6}}$"),
 }
+# akb:Covariance6: 36 numbers, a 6x6 row-major in the order below; symmetric within this share of its largest
+# magnitude (what PoseTracker accepts), with a non-negative diagonal (variances).
+_COVARIANCE_AXES = ("rx", "ry", "rz", "tx", "ty", "tz")
+_COVARIANCE_SYMMETRY = 1e-9
 _BAD_IRI = re.compile(r'[\x00-\x20<>"{}|^`\\]')
 # Numbers the rules compute with: an infinite or NaN value (written "INF", "NaN", or too large, "1e400") makes
 # Prolog's arithmetic raise in every rule that reads it (collision_risk/3, replan_needed/2 ...), not just once.
@@ -276,8 +283,9 @@ class Validator:
         if pr.max_count is not None and len(values) > pr.max_count:
             bad(None, f"allows at most {pr.max_count} value(s), has {len(values)}")
         for v in values:
-            if pr.datatype is not None and not _has_datatype(v, pr.datatype):
-                bad(v, f"is not a well-formed {shorten(str(pr.datatype))}")
+            problem = None if pr.datatype is None else _datatype_problem(v, pr.datatype)
+            if problem is not None:
+                bad(v, problem)
                 continue
             if pr.cls is not None and not self.is_instance(view, v, pr.cls):
                 bad(v, f"is not an instance of {shorten(str(pr.cls))}")
@@ -292,13 +300,52 @@ class Validator:
         return out
 
 
-def _has_datatype(v: Node, dt: URIRef) -> bool:
-    if not isinstance(v, Literal) or v.datatype != dt:
-        return False
+def _datatype_problem(v: Node, dt: URIRef) -> str | None:
+    """None when v is a well-formed literal of dt, else what is wrong with it."""
+    wrong = f"is not a well-formed {shorten(str(dt))}"
+    if not isinstance(v, Literal):
+        return wrong
+    # RDF 1.1: a plain literal is an xsd:string (the store keeps them plain, as Prolog does).
+    if v.datatype != dt and not (dt == XSD.string and v.datatype is None and not v.language):
+        return wrong
+    if dt == AKB.Covariance6:
+        why = _covariance6_problem(str(v))
+        return None if why is None else f"{wrong}: {why}"
     pattern = _LEXICAL.get(dt)
     if pattern is not None:
-        return bool(pattern.match(str(v)))
-    return not getattr(v, "ill_typed", False)
+        return None if pattern.match(str(v)) else wrong
+    return wrong if getattr(v, "ill_typed", False) else None
+
+
+def _covariance6_problem(lex: str) -> str | None:
+    """What keeps a lexical form from being an akb:Covariance6, or None."""
+    words = lex.split(" ")
+    if len(words) != 36:
+        return f"has {len(words)} space-separated numbers, needs 36 (a 6x6 matrix, row-major)"
+    ax = _COVARIANCE_AXES
+    values = []
+    for k, w in enumerate(words):
+        where = f"entry {k + 1} [{ax[k // 6]}, {ax[k % 6]}]"
+        try:
+            x = float(w)
+        except ValueError:
+            x = None
+        if x is not None and not math.isfinite(x):
+            return f"{where} is {w!r}, not a finite number"
+        if x is None or not _NUMBER_RE.fullmatch(w):
+            return f"{where} is {w!r}, not a decimal number"
+        values.append(x)
+    for i in range(6):
+        if values[7 * i] < 0:
+            return f"the variance [{ax[i]}, {ax[i]}] is {words[7 * i]}, negative"
+    tol = _COVARIANCE_SYMMETRY * max(abs(x) for x in values)
+    for i in range(6):
+        for j in range(i + 1, 6):
+            a, b = values[6 * i + j], values[6 * j + i]
+            if abs(a - b) > tol:
+                return (f"not symmetric: [{ax[i]}, {ax[j]}] is {words[6 * i + j]} but [{ax[j]}, {ax[i]}] is "
+                        f"{words[6 * j + i]}")
+    return None
 
 
 def _finite(v: Literal) -> bool:

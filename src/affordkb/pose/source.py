@@ -1,0 +1,124 @@
+"""The pose tracker as a pose source for the execution monitor (``affordkb.execution.poses.PoseSource``).
+
+:class:`TrackedPoses` holds one :class:`~affordkb.pose.object_tracker.ObjectTracker` per object. Asked for poses
+at a new time it predicts every track to that time, and at most every ``period_s`` it takes a new frame (from the
+``look`` it is given: render and detect) and corrects each track on its detection. What it returns is what the
+camera and the filter say, never the simulator's state: an object whose track is lost keeps its last pose.
+Each new estimate can be handed to ``on_estimate`` (the pipeline writes it to the knowledge base).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import trimesh
+
+from affordkb.geometry.object_geometry import ObjectGeometry
+from affordkb.perception.detectors.base import Detection
+from affordkb.perception.frame import RGBDFrame
+from affordkb.pose.estimate import PoseEstimate
+from affordkb.pose.object_tracker import ObjectTracker
+from affordkb.pose.reference import Reference
+
+Look = Callable[[float], tuple[RGBDFrame, list[Detection]]]
+
+
+class TrackedPoses:
+    """Object poses from the camera through the trackers; see the module."""
+
+    def __init__(self, trackers: dict[str, ObjectTracker], look: Look, clock: Callable[[], float],
+                 period_s: float = 0.1, on_estimate: Callable[[PoseEstimate], None] | None = None) -> None:
+        self.trackers, self.look, self.clock, self.period_s = trackers, look, clock, period_s
+        self.on_estimate = on_estimate
+        self.frames = 0  # frames taken
+        self.statuses: dict[str, list[str]] = {n: [] for n in trackers}
+        self._now: float | None = None
+        self._last_frame = -np.inf
+        self._held: dict[str, np.ndarray] = {}  # the last pose of each object, kept when its track is lost
+        self._geometry: dict[str, ObjectGeometry] = {}
+
+    @classmethod
+    def start(cls, references: dict[str, Reference | None], look: Look, clock: Callable[[], float],
+              symmetries: dict[str, str] | None = None, **kwargs) -> TrackedPoses:
+        """Trackers for the objects named in ``references`` (None: model-free), initialised on a first frame."""
+        trackers = {n: ObjectTracker(n, r, symmetry=(symmetries or {}).get(n, "none")) for n, r in references.items()}
+        source = cls(trackers, look, clock, **kwargs)
+        source.update(force=True)
+        return source
+
+    # -- PoseSource ----------------------------------------------------------------------------------
+    @property
+    def names(self) -> list[str]:
+        """The objects that have a pose (a track, or a last pose)."""
+        self.update()
+        return [n for n in self.trackers if n in self._held]
+
+    @property
+    def time(self) -> float:
+        return float(self.clock())
+
+    def pose(self, name: str) -> np.ndarray:
+        self.update()
+        if name not in self._held:
+            raise KeyError(f"no pose of {name!r}: it has not been seen (tracked: {', '.join(self.names)})")
+        return self._held[name]
+
+    def joints(self, name: str) -> tuple[float, ...]:
+        """A tracker sees a rigid reference: no joints (a fixture's door is not tracked)."""
+        return ()
+
+    def geometry(self, name: str) -> ObjectGeometry:
+        """The reference's convex pieces at the tracked pose (mesh pieces; model-free: the fused points' hull)."""
+        pose = self.pose(name)
+        if name not in self._geometry:
+            self._geometry[name] = _rest_geometry(name, self.trackers[name].reference)
+        rest = self._geometry[name]
+        pieces = {p: [m.copy().apply_transform(pose) for m in ms] for p, ms in rest.pieces.items()}
+        parts = {p: trimesh.util.concatenate(ms) for p, ms in pieces.items()}
+        return ObjectGeometry(name, parts, pose[:3, :3] @ rest.com + pose[:3, 3], pieces=pieces)
+
+    # -- updating --------------------------------------------------------------------------------------
+    def update(self, force: bool = False) -> None:
+        """Predict every track to now; take a frame and correct when one is due (or ``force``)."""
+        now = float(self.clock())
+        if now == self._now and not force:
+            return
+        self._now = now
+        if force or now - self._last_frame >= self.period_s - 1e-9:
+            self._last_frame = now
+            self._observe(now)
+        else:
+            for name, tracker in self.trackers.items():
+                pose = tracker.predict(now)
+                if pose is not None:
+                    self._held[name] = pose
+
+    def _observe(self, now: float) -> None:
+        frame, detections = self.look(now)
+        self.frames += 1
+        seen = {d.name: d for d in detections if d.name in self.trackers}
+        for name, tracker in self.trackers.items():
+            det = seen.get(name)
+            if det is None:
+                pose = tracker.predict(now)
+                self.statuses[name].append("not detected")
+            else:
+                obs = tracker.observe(frame, det.mask, det.box)
+                pose = tracker.pose
+                self.statuses[name].append(obs.status)
+                if obs.estimate is not None and self.on_estimate is not None and pose is not None:
+                    self.on_estimate(PoseEstimate(name, pose, tracker.covariance, obs.estimate.fitness,
+                                                  obs.estimate.rmse, now, "tracker"))
+            if pose is not None:
+                self._held[name] = pose
+
+
+def _rest_geometry(name: str, reference: Reference | None) -> ObjectGeometry:
+    """The reference in its own frame as convex pieces, one part ("body")."""
+    if reference is not None and reference.mesh is not None:
+        pieces = [p.convex_hull for p in reference.mesh.split(only_watertight=False)] or [reference.mesh.convex_hull]
+    else:
+        pieces = [trimesh.convex.convex_hull(reference.points)]
+    com = np.mean(np.vstack([p.vertices for p in pieces]), axis=0)
+    return ObjectGeometry(name, {"body": trimesh.util.concatenate(pieces)}, com, pieces={"body": pieces})
