@@ -557,13 +557,16 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("args", nargs=argparse.REMAINDER, help="arguments for the benchmark script (see its --help)")
 
     from affordkb.tasks.command import add_parser as add_run_parser
+    from affordkb.tasks.pose_command import add_parsers as add_pose_parsers
 
     add_run_parser(sub)
+    add_pose_parsers(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     from affordkb.kb.errors import KBError
+    from affordkb.pose.errors import PoseError
 
     # Offscreen rendering on the CPU unless the user chose a backend; weights only from disk.
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -573,7 +576,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (KBError, CLIError, FileNotFoundError, LookupError) as e:
+    except (KBError, CLIError, PoseError, FileNotFoundError, LookupError) as e:
         print(f"affordkb {args.command}: error: {e}", file=sys.stderr)
         return USER_ERROR
     except BrokenPipeError:

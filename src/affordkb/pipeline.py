@@ -25,15 +25,21 @@ from affordkb.perception.scene_graph import SceneGraph, SceneGraphBuilder, Scene
 from affordkb.perception.sources import frame_from_sim
 from affordkb.sim.params import ROBOT_BASE
 
+POSE_SOURCES = ("oracle", "tracker")
+
 
 class Pipeline:
     """A built-in scene with its knowledge base, perception, planner and executive."""
 
     def __init__(self, scene: str, seed: int = 0, engine: PrologEngine | None = None, store: Store | None = None,
                  encoder: str = "auto", camera: str = "agentview", size: int = 256, layout=None,
-                 target: str | None = None, builder: SceneGraphBuilder | None = None) -> None:
+                 target: str | None = None, builder: SceneGraphBuilder | None = None, poses: str = "oracle") -> None:
         """`scene` names a built-in scene, or, with `layout` given, only the scene's graph in the store.
-        `builder` shares a scene-graph builder (its language model takes seconds to load) across pipelines."""
+        `builder` shares a scene-graph builder (its language model takes seconds to load) across pipelines.
+        `poses` is where the execution monitor gets object poses: "oracle" (the simulator's state) or "tracker"
+        (the pose stage on the camera: :class:`~affordkb.pose.source.TrackedPoses`)."""
+        if poses not in POSE_SOURCES:
+            raise ValueError(f"unknown pose source {poses!r}; known: {', '.join(POSE_SOURCES)}")
         from affordkb.sim.builtin import builtin_scene
 
         self.scene, self.seed, self.camera, self.size = scene, seed, camera, size
@@ -59,6 +65,10 @@ class Pipeline:
         self.written: tuple[int, int] = (0, 0)  # (added, removed) triples of the last perceive's write
         self.skills = None  # the live Skills after execute (the object held), for carry and the caller
         self.monitors: list[ExecutionMonitor] = []  # the execution monitors of the last execute and carries since
+        self.poses = poses
+        self.tracked = None  # the TrackedPoses of this episode (poses="tracker"), made by the first monitor
+        self._meshes = None  # the scene's object meshes, exported once (what a user registers as CAD files)
+        self._estimates: dict[str, list] = {}  # the PoseEstimate triples written last, per object
 
     def reset(self) -> None:
         """Build (or reset) the simulated scene to its fixed initial state and let it settle."""
@@ -69,6 +79,7 @@ class Pipeline:
         else:
             self.env.reset()
         self.env.settle()
+        self.tracked = None  # a new episode: the tracks start again
 
     def perceive(self, target: str | None = None, time_s: float = 0.0, held: str | None = None) -> SceneGraph:
         """Render the camera, build the scene graph and write it (as a diff) into the scene's graph.
@@ -120,12 +131,62 @@ class Pipeline:
         return ex
 
     def monitor(self, obj: str, *, noise=None, every: int = 1, allow: Iterable[str] = ()) -> ExecutionMonitor:
-        """An execution monitor of `obj` on this scene: its graph in the store, the simulator's poses, the scene
-        graph perceived last (see :class:`~affordkb.execution.monitor.ExecutionMonitor`)."""
-        from affordkb.sim.poses import SimPoses
+        """An execution monitor of `obj` on this scene: its graph in the store, the poses of `self.poses` (the
+        simulator's, or the tracker's), the scene graph perceived last (see
+        :class:`~affordkb.execution.monitor.ExecutionMonitor`)."""
+        if self.poses == "tracker":
+            poses = self.tracked_poses()
+        else:
+            from affordkb.sim.poses import SimPoses
 
-        return ExecutionMonitor(StoreKB(self.writer, self.engine), SimPoses(self.env), obj,
+            poses = SimPoses(self.env)
+        return ExecutionMonitor(StoreKB(self.writer, self.engine), poses, obj,
                                 scene_graph=lambda: self.graph, noise=noise, every=every, allow=allow)
+
+    def tracked_poses(self):
+        """This episode's pose tracker on the camera (made on first use, initialised on a first frame): one track
+        per object, model-based from the objects' meshes exported once to files; estimates go into the scene's
+        graph as akb:PoseEstimate nodes."""
+        if self.tracked is None:
+            import tempfile
+
+            from affordkb.perception.sources import frame_from_sim
+            from affordkb.pose.meshes import export_meshes
+            from affordkb.pose.reference import MeshRegistry
+            from affordkb.pose.source import TrackedPoses
+            from affordkb.sim.camera import Cameras
+
+            if self.env is None:
+                self.reset()
+            if self.cameras is None:
+                self.cameras = Cameras(self.env, width=self.size, height=self.size)
+            if self._meshes is None:
+                self._meshes = tempfile.TemporaryDirectory(prefix="affordkb-meshes-")
+                export_meshes(self.layout.models, self._meshes.name)
+            registry = MeshRegistry(self.kb, [f"{self._meshes.name}/meshes.ttl"])
+            cats = {m.name: AKB[m.category] for m in self.layout.models}
+            refs = {n: registry.reference(n, cats[n]) for n in self.layout.names}
+            cameras, detector, data = self.cameras, self.builder.detector, self.env.sim.data
+
+            def look(t: float):
+                frame = frame_from_sim(cameras.render(self.camera), time=t)
+                return frame, detector.detect(frame)
+
+            self.tracked = TrackedPoses.start(refs, look, lambda: float(data.time),
+                                              symmetries={n: registry.symmetry(cats[n]) for n in refs},
+                                              on_estimate=self._write_estimate)
+        return self.tracked
+
+    def _write_estimate(self, estimate) -> None:
+        """Replace the object's akb:PoseEstimate in the scene's graph (once the scene graph knows the object)."""
+        from affordkb.pose.kb import estimate_triples
+
+        if self.graph is None or estimate.name not in {o.name for o in self.graph.objects}:
+            return  # the shapes want the estimated object typed in the scene: not yet perceived
+        new = estimate_triples(estimate)
+        old = [t for t in self._estimates.get(estimate.name, []) if t in self.writer.current]
+        self.writer.commit([t for t in new if t not in old], [t for t in old if t not in new], source="tracker")
+        self._estimates[estimate.name] = new
 
     def execute(self, plan: GraspPlan, attempts: int = 5, callback=None, monitor: bool = True, prepare=None,
                 max_replans: int = 3, disturbances=()) -> Execution:
