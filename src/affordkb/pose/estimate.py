@@ -93,12 +93,16 @@ class GeometricEstimator:
             raise PoseInputError(f"{anchor.name} has {len(observed)} observed points; estimation needs {p.min_points}")
         target, tree, kd = reference.prepared(p.voxel_m)
         source = small_gicp.voxelgrid_sampling(observed, p.voxel_m)
+        # Coarse on coarser clouds: the hypotheses only need sorting, and this stage is most of the cost.
+        c_target, c_tree, _ = reference.prepared(p.coarse_voxel_m)
+        c_source = small_gicp.voxelgrid_sampling(observed, p.coarse_voxel_m)
         if prior is not None:
-            starts, tried = [np.linalg.inv(prior)], 0
+            # A coarse pass first even from a prior: the fine one's short reach leaves a mug turned a few
+            # degrees (its handle the only cue) in a local minimum.
+            coarse = self._align(c_target, c_tree, c_source, np.linalg.inv(prior), p.coarse_distance_m,
+                                 p.coarse_iterations)
+            starts, tried = [coarse.T_target_source], 0
         else:
-            # Coarse on coarser clouds: the hypotheses only need sorting, and this stage is most of the cost.
-            c_target, c_tree, _ = reference.prepared(p.coarse_voxel_m)
-            c_source = small_gicp.voxelgrid_sampling(observed, p.coarse_voxel_m)
             c_points = np.asarray(c_source.points())[:, :3]
             starts = [np.linalg.inv(T) for T in self.hypotheses(observed, anchor.view, reference)]
             tried = len(starts)
@@ -116,7 +120,7 @@ class GeometricEstimator:
         if fitness < p.min_fitness:
             raise PoseLost(anchor.name, fitness, p.min_fitness)
         pose = np.linalg.inv(best.T_target_source)
-        cov = self._covariance(best, pose, kd, observed, source)
+        cov = self._covariance(best.T_target_source, pose, target, tree, source)
         return PoseEstimate(anchor.name, pose, cov, fitness, rmse, anchor.time, self.name, tried)
 
     # -- the steps -------------------------------------------------------------------------------------
@@ -129,10 +133,12 @@ class GeometricEstimator:
         ups = [Rotation.identity(), Rotation.from_euler("x", 180, degrees=True),
                Rotation.from_euler("x", 90, degrees=True), Rotation.from_euler("x", -90, degrees=True),
                Rotation.from_euler("y", 90, degrees=True), Rotation.from_euler("y", -90, degrees=True)]
-        n = self.params.yaw_hypotheses
         centre, out = observed.mean(axis=0), []
         ref = reference.points[:: max(1, len(reference.points) // 500)]  # enough to place the near side
         for i, up in enumerate(ups):
+            # Standing objects (their axis up) are the common case, and a mug's turn has one cue (its handle),
+            # which the ICP pulls in from about 15 degrees only: finer turns there.
+            n = self.params.yaw_hypotheses_upright if i < 2 else self.params.yaw_hypotheses
             turns = 1 if (reference.symmetry == "rotational" and i < 2) else n
             for k in range(turns):
                 R = (Rotation.from_euler("z", 360.0 * k / n, degrees=True) * up).as_matrix()
@@ -182,22 +188,33 @@ class GeometricEstimator:
         ahead = z[front][inside][known] < seen[known] - self.params.free_space_m
         return float(ahead.sum()) / len(probe)
 
-    def _covariance(self, result, pose: np.ndarray, kd, observed: np.ndarray, source) -> np.ndarray:
-        """The 6x6 covariance of the world pose from the registration's Hessian.
+    def _covariance(self, T_object_world: np.ndarray, pose: np.ndarray, target, tree, source) -> np.ndarray:
+        """The 6x6 covariance of the world pose from the point-to-plane Hessian at the solution.
 
-        small_gicp's H is of the point-to-plane cost in a right perturbation of T_object_world, rotation first;
-        the noise variance is the mean squared inlier residual. The perturbation is carried over to ours
-        (T_world_object, rotation in the world frame, translation decoupled): dtheta = -phi, dt = [t]x phi - rho.
+        Built here, not read from small_gicp: its PLANE_ICP factor weighs the residual by the normal component
+        by component (H = J^T diag(n)^2 J), which stiffens the directions along the surface; a can's free turn
+        about its axis would look nearly as certain as the others. The residual of an observed point is
+        n . (q - T p) for its nearest reference point q with normal n, its Jacobian in a right perturbation of
+        T_object_world, rotation first; the noise variance is the mean squared residual. The perturbation is
+        then carried over to ours (T_world_object, rotation in the world frame, translation decoupled):
+        dtheta = -phi, dt = [t]x phi - rho.
         """
-        n = max(int(result.num_inliers), 7)
-        sigma2 = max(2.0 * float(result.error) / (n - 6), 1e-10)
-        info = np.asarray(result.H, dtype=float) / sigma2
-        info += np.diag([1 / PRIOR_ROTATION_VAR] * 3 + [1 / PRIOR_TRANSLATION_VAR] * 3)
+        src = np.asarray(source.points())[:, :3]
+        moved = src @ T_object_world[:3, :3].T + T_object_world[:3, 3]
+        idx, sq = (np.asarray(a) for a in tree.batch_nearest_neighbor_search(moved))
+        ok = (idx >= 0) & (sq < self.params.fine_distance_m ** 2)
+        if ok.sum() < 7:
+            return np.diag([PRIOR_ROTATION_VAR] * 3 + [PRIOR_TRANSLATION_VAR] * 3)
+        n = np.asarray(target.normals())[idx[ok], :3]
+        r = np.einsum("ij,ij->i", n, np.asarray(target.points())[idx[ok], :3] - moved[ok])
+        n_src = n @ T_object_world[:3, :3]  # the normals in the observed points' frame
+        jac = np.hstack([np.cross(n_src, src[ok]), -n_src])
+        sigma2 = max(float(r @ r) / (int(ok.sum()) - 6), 1e-10)
+        info = jac.T @ jac / sigma2 + np.diag([1 / PRIOR_ROTATION_VAR] * 3 + [1 / PRIOR_TRANSLATION_VAR] * 3)
         cov_delta = np.linalg.inv(info)
-        t = pose[:3, 3]
         J = np.zeros((6, 6))
         J[:3, :3] = -np.eye(3)
-        J[3:, :3] = _skew(t)
+        J[3:, :3] = _skew(pose[:3, 3])
         J[3:, 3:] = -np.eye(3)
         cov = J @ cov_delta @ J.T
         return (cov + cov.T) / 2

@@ -31,6 +31,7 @@ class EstimateParams:
     coarse_voxel_m: float
     reference_points: int
     yaw_hypotheses: int
+    yaw_hypotheses_upright: int
     keep: int
     coarse_distance_m: float
     fine_distance_m: float

@@ -96,10 +96,10 @@ def _orthonormal(R: np.ndarray) -> np.ndarray:
 
 
 def _covariance(name: str, C) -> np.ndarray:
-    """C symmetrised; asymmetry or a negative eigenvalue beyond 1e-6 of its largest entry is an error (the inverse
-    of an ill-conditioned ICP Hessian is symmetric and PSD only to about that)."""
+    """C symmetrised; asymmetry or a negative eigenvalue beyond 1e-9 of its largest entry is an error (the
+    estimator symmetrises its covariance; kb/validation.py holds a pose's covariance to the same 1e-9)."""
     C = _array(name, C, (6, 6))
-    tol = 1e-6 * max(float(np.abs(C).max()), 1e-300)
+    tol = 1e-9 * max(float(np.abs(C).max()), 1e-300)
     if np.abs(C - C.T).max() > tol:
         raise ValueError(f"{name}: not symmetric")
     C = 0.5 * (C + C.T)
@@ -172,7 +172,10 @@ class PoseTracker:
         return self.pose
 
     def correct(self, T_meas, cov6_meas, time, fitness=1.0) -> Correction:
-        """Predicts to ``time``, gates the measurement, and if it passes updates (Joseph form) and resets."""
+        """Predicts to ``time``, gates the measurement, and if it passes updates (Joseph form) and resets.
+
+        ``time`` is the capture time and must not precede the filter's: no out-of-sequence measurements.
+        """
         R_m, t_m = _pose("T_meas", T_meas)
         C, time, fitness = _covariance("cov6_meas", cov6_meas), _scalar("time", time), _scalar("fitness", fitness)
         if self._state == "tracking":
