@@ -10,6 +10,8 @@ from scipy.spatial import ConvexHull, QhullError
 
 from affordkb.kb.knowledge import CategoryKnowledge
 from affordkb.kb.namespace import AKB
+from affordkb.kb.params import param
+from affordkb.perception.completion import SupportPlane, completed_parts, hull_mass
 from affordkb.perception.detectors.base import Detection
 from affordkb.perception.frame import FrameError, RGBDFrame
 
@@ -33,8 +35,9 @@ class Part:
 class PerceivedObject:
     """One object of the scene graph, in the world frame.
 
-    `lo`/`hi` bound its points; `centre_of_mass` weighs each part's box by the density of the category's
-    material (uniform density within a part, as the paper assumes).
+    `lo`/`hi` bound its visible points; `centre_of_mass` is the centroid of its parts' completed hulls when
+    the frame shows the support plane (perception.completion), else of its parts' boxes, each weighed by the
+    density of the category's material (uniform density within a part, as the paper assumes).
     """
 
     name: str
@@ -61,20 +64,22 @@ class PerceivedObject:
 
 
 def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know: CategoryKnowledge,
-             part_classes: dict[str, URIRef]) -> PerceivedObject:
-    """Geometry of one detection. Raises FrameError when its mask is empty or has no depth."""
+             part_classes: dict[str, URIRef], support: SupportPlane | None = None) -> PerceivedObject:
+    """Geometry of one detection, its shape completed down to `support` when the frame shows one (see
+    :func:`mass_model`). Raises FrameError when its mask is empty or has no depth."""
     if det.mask.shape != frame.shape:
         raise FrameError(f"mask of {name} has shape {det.mask.shape}, the frame is {frame.shape}")
     if not det.mask.any():
         raise FrameError(f"mask of {name} is empty")
-    pts = frame.points(det.mask)
+    mask = trim_spill(det.mask, frame.depth)
+    pts = frame.points(mask)
     if len(pts) < MIN_POINTS:
         raise FrameError(f"{name} has only {len(pts)} pixels with depth; need {MIN_POINTS}")
     obj = PerceivedObject(name=name, label=det.label, category=category, confidence=float(det.score),
-                          mask=det.mask, box=det.box or (0, 0, 0, 0), points=pts,
+                          mask=mask, box=det.box or (0, 0, 0, 0), points=pts,
                           lo=pts.min(axis=0), hi=pts.max(axis=0), hull=convex_hull(pts))
     if det.parts:
-        part_points = {part: frame.points(m) for part, m in det.parts.items()}
+        part_points = {part: frame.points(m & mask) for part, m in exclusive_parts(det.parts).items()}
     else:  # no part masks from the detector: split the points as the category's part layout says
         from affordkb.perception.parts import segment_parts
 
@@ -87,16 +92,70 @@ def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know
         if len(ppts) >= MIN_POINTS and part_name in part_classes:
             obj.parts.append(Part(f"{name}_{part_name}", part_classes[part_name], ppts,
                                   ppts.min(axis=0), ppts.max(axis=0)))
-    obj.mass, obj.centre_of_mass = mass_model(obj, know.density(category))
+    obj.mass, obj.centre_of_mass = mass_model(obj, know.density(category), support, know)
     return obj
 
 
-def mass_model(obj: PerceivedObject, density: float | None) -> tuple[float | None, np.ndarray]:
-    """Mass and centre of mass from the parts' boxes (or the object's) at the category's density.
+def exclusive_parts(parts: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Part masks that share no pixel: a pixel two masks claim goes to the one it lies deeper inside.
 
-    A camera sees one side, so the box is the visible extent; hollow objects weigh less than a solid box
-    of their material. The centre of mass is the part-volume-weighted centre of the boxes, which does not
-    depend on the density when one material makes the object.
+    Part masks a few pixels too large overlap where the parts meet, and a mug's handle would take in a strip of
+    its body: its hull then reaches into the body, and every grasp on it meets the body.
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    if len(parts) < 2:
+        return parts
+    names = list(parts)
+    depth = np.stack([distance_transform_edt(parts[n]) for n in names])  # 0 outside each mask
+    owner = depth.argmax(axis=0)
+    return {n: parts[n] & (owner == i) for i, n in enumerate(names)}
+
+
+def trim_spill(mask: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """The mask without the pixels along its edge that lie on something else: those within mask_trim_px of the
+    edge whose depth differs from the nearest pixel deeper inside by more than mask_depth_jump.
+
+    A mask a few pixels too large (a learned segmenter's, or the sim detector's noise) takes in the edge of what
+    stands behind or in front of the object: a plate's mask, the bottom of the mug standing on it. Points there
+    would raise the plate's top to the mug's wall (the mug would not be on it) and pull its centre of mass.
+    Where the object touches what it spills onto (a mug's foot on the plate) the depth is continuous and the
+    spill stays: it is a few millimetres of the other object.
+    """
+    from scipy.ndimage import binary_erosion, distance_transform_edt
+
+    k = int(param("mask_trim_px"))
+    core = binary_erosion(mask, iterations=k) if k > 0 else mask
+    d = np.where(np.isfinite(depth), depth, 0.0)
+    core &= d > 0
+    if k <= 0 or not core.any():
+        return mask
+    _dist, (iy, ix) = distance_transform_edt(~core, return_indices=True)
+    edge = mask & ~core
+    jump = np.abs(d - d[iy, ix]) > param("mask_depth_jump")
+    return mask & ~(edge & jump)
+
+
+def mass_model(obj: PerceivedObject, density: float | None, support: SupportPlane | None = None,
+               know: CategoryKnowledge | None = None) -> tuple[float | None, np.ndarray]:
+    """Mass and centre of mass at the category's density: of the parts' completed hulls when the support
+    plane is known (the same estimate the planner gets from perception.completion.perceived_geometry), else
+    of the parts' boxes (or the object's).
+
+    The centre of mass is the part-volume-weighted centroid, which does not depend on the density when one
+    material makes the object. Both are solid: hollow objects weigh less than their material filling them.
+    """
+    if support is not None and know is not None:
+        vol, com = hull_mass(completed_parts(obj, support, know))
+        return (density * vol if density is not None else None), com
+    return box_mass_model(obj, density)
+
+
+def box_mass_model(obj: PerceivedObject, density: float | None) -> tuple[float | None, np.ndarray]:
+    """Mass and centre of mass from the parts' boxes (or the object's) at the category's density: the
+    fallback without a support plane.
+
+    A camera sees one side, so the box is the visible extent, and its centre lies towards the camera.
     """
     pieces = [(p.centre, float(np.prod(np.maximum(p.hi - p.lo, 1e-3)))) for p in obj.parts] or \
              [(obj.position, float(np.prod(np.maximum(obj.extent, 1e-3))))]

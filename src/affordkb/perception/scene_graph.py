@@ -16,8 +16,10 @@ from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
 from affordkb.kb.terms import Triple
 from affordkb.perception.affordances import AffordanceScore, make_affordance_encoder, score_affordances
+from affordkb.perception.completion import SupportPlane, fit_support
 from affordkb.perception.detectors import Detector, make_detector
-from affordkb.perception.frame import NotPerceived, RGBDFrame
+from affordkb.perception.detectors.base import Detection
+from affordkb.perception.frame import FrameError, NotPerceived, RGBDFrame
 from affordkb.perception.grounding import Grounder
 from affordkb.perception.objects import PerceivedObject, perceive
 from affordkb.perception.relations import Relation, relations
@@ -46,6 +48,7 @@ class SceneGraph:
     held: str | None = None
     exact_distance_calls: int = 0
     skipped: list[str] = field(default_factory=list)  # detections that grounded onto no category
+    support: SupportPlane | None = None  # the table's plane, None when the frame shows none
 
     @property
     def written_affordances(self) -> list[AffordanceScore]:
@@ -108,20 +111,22 @@ class SceneGraphBuilder:
         return self._category_cache[label]
 
     def build(self, frame: RGBDFrame, target: str | None = None, held: str | None = None,
-              path: list[np.ndarray] | None = None) -> SceneGraph:
+              path: list[np.ndarray] | None = None, detector: Detector | None = None) -> SceneGraph:
         """The scene graph of one frame.
 
         Args:
             target: the object about to be grasped (risk edges go from it), or None for all pairs.
             held: the object the gripper holds now (risk edges go from it; written as akb:holds).
             path: the gripper's planned poses (approach and lift), for the trajectory term of eq. 2.
+            detector: detect with this one instead of the builder's (a run's own seeded, noisy detector).
 
         Raises:
             FrameError: the frame is malformed or a detection has an empty mask or no depth; NotPerceived (a
                 FrameError) when ``held`` or ``target`` is not among the objects perceived.
         """
         frame.validate()
-        detections = self.detector.detect(frame, self.prompts)
+        detections = (detector or self.detector).detect(frame, self.prompts)
+        support = self.support(frame, detections)
         objects, skipped = [], []
         counts: Counter[str] = Counter()
         for det in detections:
@@ -141,7 +146,7 @@ class SceneGraphBuilder:
                 m = self.grounder.best(part.replace("_", " "), "part")
                 if m is not None:
                     part_classes[part] = m.term
-            objects.append(perceive(frame, det, name, cat, self.know, part_classes))
+            objects.append(perceive(frame, det, name, cat, self.know, part_classes, support))
         names = {o.name for o in objects}
         source = held or target
         if source is not None and source not in names:
@@ -152,7 +157,21 @@ class SceneGraphBuilder:
         supports = frozenset(b for a, p, b in rels if a == source and p in (AKB.on, AKB["in"], AKB.inside))
         stats = risk_edges(bodies, source=source, path=sweep, exclude=supports)
         affs = score_affordances(objects, self.phi, self.know, frame)
-        return SceneGraph(frame.time, objects, rels, affs, stats.edges, held, stats.exact_calls, skipped)
+        return SceneGraph(frame.time, objects, rels, affs, stats.edges, held, stats.exact_calls, skipped, support)
+
+    @staticmethod
+    def support(frame: RGBDFrame, detections: list[Detection]) -> SupportPlane | None:
+        """The table's plane among the pixels no detection claims, or None when the frame shows no table (then
+        the objects keep the box model of their centre of mass: perception.objects.mass_model)."""
+        claimed = np.zeros(frame.shape, dtype=bool)
+        for det in detections:
+            if det.mask.shape == frame.shape:  # a malformed mask is perceive's to report, by name
+                claimed |= det.mask
+        try:
+            return fit_support(frame, claimed)
+        except FrameError as e:
+            log.info("no support plane in frame at t=%g: %s", frame.time, e)
+            return None
 
     @staticmethod
     def body(o: PerceivedObject) -> Body:

@@ -1,0 +1,358 @@
+"""Shapes completed from one view: the table's plane, and the sides of each part the camera does not see.
+
+A camera sees the near side of an object and none of its back or underside, so the convex hull of the
+visible points is a shell's front half: its centroid lies towards the camera and its volume is too small.
+The planner needs whole shapes (it samples grasps on them and checks the hand against them) and a centre of
+mass (eq. 3), so perception completes each part from what the knowledge base says of its category:
+
+1. the support: RANSAC finds the dominant horizontal plane among the pixels no detection claims (the table,
+   :func:`fit_support`);
+2. a part's points that are not the part are left out: those on the table, and slivers of a neighbour that a
+   mask too large took in (:func:`seen_part`);
+3. a round part (its category rotationally symmetric, or a mug's or cup's body) standing on its axis is
+   mirrored through that axis, a circle fitted on its footprint's rim (:func:`complete`, :func:`axis_centre`);
+4. everything is extended straight down to the support: what hides below a seen surface is taken as
+   occupied, because objects stand on the table.
+
+The completed hull of each part (one convex piece per part) gives the object's geometry for the planner
+(:func:`perceived_geometry`) and its centre of mass, the hulls' volume-weighted centroid: one material of
+uniform density per object, as the paper assumes, so the density cancels (a knife's steel blade and wooden
+handle do not share one: bench/com_error.py measures what that costs). The thresholds are data in
+kb/params.ttl (``support_*``, ``cluster_*``, ``axis_rim_width``, ``upright_max_elongation``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import trimesh
+from rdflib import URIRef
+from scipy.ndimage import label
+from scipy.spatial import ConvexHull, QhullError
+
+from affordkb.geometry.object_geometry import ObjectGeometry
+from affordkb.kb.knowledge import CategoryKnowledge
+from affordkb.kb.namespace import AKB
+from affordkb.kb.params import param
+from affordkb.perception.frame import FrameError, RGBDFrame
+from affordkb.perception.parts import _circle  # the least-squares circle part segmentation fits
+
+if TYPE_CHECKING:
+    from affordkb.perception.objects import PerceivedObject
+
+# RANSAC draws from its own Generator with this seed: one frame, one plane, run after run.
+RANSAC_SEED = 0
+# Fewer points than this give no usable hull (as perception.objects.MIN_POINTS).
+MIN_POINTS = 8
+# A part whose completed points are flat (a sheet lying on the table) is given this thickness (m), so that it
+# has a hull; the old box model floors each side at the same 1 mm.
+MIN_THICKNESS = 1e-3
+
+
+@dataclass(frozen=True)
+class SupportPlane:
+    """The plane the objects stand on, in the world frame.
+
+    Attributes:
+        z: Height (m) at which the plane meets the world's vertical axis through the origin; for a level
+            table, the table top's height.
+        normal: Unit normal, pointing up (a tuple, so that planes compare and hash).
+        inliers: Points within support_inlier_distance of the plane when it was fitted (0: not fitted, e.g.
+            a plane given by a scene's layout).
+    """
+
+    z: float
+    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    inliers: int = 0
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.normal, dtype=float)
+        if n.shape != (3,) or not np.isfinite(n).all() or n[2] <= 0:
+            raise ValueError(f"a support plane's normal must be a finite 3-vector pointing up, got {self.normal}")
+        n = n / np.linalg.norm(n)
+        object.__setattr__(self, "normal", tuple(float(x) for x in n))
+        object.__setattr__(self, "z", float(self.z))
+
+    def height(self, xy: np.ndarray) -> np.ndarray:
+        """The plane's z under each (x, y) (the vertical through a point meets the plane there)."""
+        nx, ny, nz = self.normal
+        xy = np.asarray(xy, dtype=float)
+        return self.z - (nx * xy[..., 0] + ny * xy[..., 1]) / nz
+
+    def above(self, points: np.ndarray) -> np.ndarray:
+        """Each point's height above the plane, measured vertically (negative below it)."""
+        points = np.asarray(points, dtype=float)
+        return points[:, 2] - self.height(points[:, :2])
+
+
+# ---------------------------------------------------------------------------------------------- support plane
+def fit_support(frame: RGBDFrame, exclude: np.ndarray | None = None) -> SupportPlane:
+    """The largest horizontal plane among the frame's points outside ``exclude`` (the detections' masks).
+
+    RANSAC on a seeded sample of the points: planes through three random points, kept when their normal is
+    within support_max_tilt of world +z (walls and object sides are not supports), scored by the points
+    within support_inlier_distance; the plane with most inliers (the table: it fills most of an agentview or
+    birdview image, while a floor in view is lower and smaller) is refitted by least squares on its inliers.
+
+    Raises:
+        FrameError: no horizontal plane holds support_min_share of the points (none is in view, or the
+            frame is all objects).
+    """
+    keep = None if exclude is None else ~np.asarray(exclude, dtype=bool)
+    pts = frame.points(keep)
+    if len(pts) < 3:
+        raise FrameError(f"no support plane: only {len(pts)} points with depth outside the detections")
+    rng = np.random.default_rng(RANSAC_SEED)
+    sample = pts[rng.choice(len(pts), size=min(len(pts), int(param("support_ransac_points"))), replace=False)]
+    normals, offsets = _candidate_planes(sample, rng)
+    tol = param("support_inlier_distance")
+    counts = _inlier_counts(sample, normals, offsets, tol)
+    need = param("support_min_share") * len(sample)
+    if not len(counts) or counts.max() < need:
+        best = int(counts.max()) if len(counts) else 0
+        raise FrameError(f"no support plane: the best horizontal plane (within {param('support_max_tilt'):g} deg of "
+                         f"+z) has {best} of {len(sample)} sampled points within {tol * 1e3:g} mm; "
+                         f"need {param('support_min_share'):.0%}")
+    k = int(np.argmax(counts))
+    return _refine(pts, normals[k], offsets[k], tol)
+
+
+def _candidate_planes(points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Planes n.p = d through triples of random points, normals up, only those near horizontal."""
+    tri = points[rng.integers(0, len(points), size=(int(param("support_ransac_iterations")), 3))]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(n, axis=1)
+    ok = length > 1e-12  # three collinear points span no plane
+    n = n[ok] / length[ok, None]
+    n *= np.where(n[:, 2] < 0, -1.0, 1.0)[:, None]
+    level = n[:, 2] >= np.cos(np.radians(param("support_max_tilt")))
+    n = n[level]
+    return n, np.einsum("ij,ij->i", n, tri[ok][level, 0])
+
+
+def _inlier_counts(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tol: float) -> np.ndarray:
+    return (np.abs(points @ normals.T - offsets) < tol).sum(axis=0)
+
+
+def _refine(points: np.ndarray, normal: np.ndarray, offset: float, tol: float) -> SupportPlane:
+    """Least squares (the smallest principal axis) on the inliers of one plane, which sharpens a plane through
+    three noisy points; the inliers are counted again on the refitted plane."""
+    inl = points[np.abs(points @ normal - offset) < tol]
+    centre = inl.mean(axis=0)
+    n = np.linalg.svd(inl - centre, full_matrices=False)[2][-1]
+    n = -n if n[2] < 0 else n
+    d = float(n @ centre)
+    count = int((np.abs(points @ n - d) < tol).sum())
+    return SupportPlane(z=d / n[2], normal=tuple(n), inliers=count)
+
+
+# ---------------------------------------------------------------------------------------------- completion
+def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
+             centre: np.ndarray | None = None, drop: bool = True) -> np.ndarray:
+    """Points whose convex hull is the part's completed shape: the seen points, their mirror images through
+    the vertical axis when the part is round, and (with ``drop``) all of those dropped straight down onto the
+    support.
+
+    Args:
+        points: The part's visible points (N, 3), world frame.
+        support: The plane the object stands on.
+        round_body: The part is a solid of revolution about a vertical axis (the KB says its category is
+            rotationally symmetric, or it is a mug's or cup's body).
+        centre: The axis' (x, y), when the caller fitted it on more points than this part's (a bottle's neck
+            shares its body's axis); default: :func:`axis_centre` of these points.
+        drop: Extend the part down to the support (see :func:`completed_parts` for which parts are).
+
+    What this gets wrong: the hull is convex and solid, so a hollow mug or bowl is filled in (its centroid
+    sits higher than the shell's, its volume and hence mass are too large); an overhang (a lid's rim, a
+    handle's lower bar) is taken to stand on the table; a mug's handle is not round, so only its body is
+    mirrored and the handle's hidden side stays missing; an object on a plate or in a basket is extended
+    down to the table through its host. Points below the support (noise, a mirrored slant) are clipped to it.
+    """
+    pts = np.asarray(points, dtype=float)
+    if round_body and len(pts) >= 3:
+        c = axis_centre(pts) if centre is None else np.asarray(centre, dtype=float)
+        mirrored = pts.copy()
+        mirrored[:, :2] = 2 * c - pts[:, :2]
+        pts = np.vstack([pts, mirrored])
+    out = pts
+    if drop:
+        floor = pts[_outline(pts[:, :2])]  # the footprint's outline, dropped: its hull is every point's drop's
+        floor[:, 2] = support.height(floor[:, :2])
+        out = np.vstack([pts, floor])
+    out[:, 2] = np.maximum(out[:, 2], support.height(out[:, :2]))
+    return out
+
+
+def _outline(xy: np.ndarray) -> np.ndarray:
+    """Indices of the points on the 2-D convex hull of a footprint (all of them when it has no area)."""
+    try:
+        return ConvexHull(xy).vertices
+    except QhullError:
+        return np.arange(len(xy))
+
+
+def off_support(points: np.ndarray, support: SupportPlane) -> np.ndarray:
+    """The points standing more than support_inlier_distance above the support.
+
+    A mask a pixel or two too large (a learned detector's) takes in the table around the object, and, beyond
+    its top edge in an oblique view, table or floor far behind it: mirrored and hulled, such points would
+    blow the shape up. A part with fewer than MIN_POINTS points off the table (a knife's 2 mm blade lying on
+    it) keeps all of its points: they are the part, not the table.
+    """
+    pts = np.asarray(points, dtype=float)
+    off = pts[support.above(pts) > param("support_inlier_distance")]
+    return off if len(off) >= MIN_POINTS else pts
+
+
+def main_clusters(points: np.ndarray) -> np.ndarray:
+    """The points of the part's main pieces: those in touching cubes of cluster_voxel (26 neighbours), kept by
+    piece when the piece holds at least cluster_min_share of the points (and the largest piece always).
+
+    A mask too large by a pixel or two also takes in the silhouette of whatever stands in front of the part
+    (its neighbour's edge, centimetres nearer the camera); such a sliver is a small piece apart from the
+    part, while a part that an occluder cuts in two keeps both halves. Points closer than cluster_voxel are
+    always in one piece, points further apart than 2 sqrt(3) cluster_voxel never join directly.
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < MIN_POINTS:
+        return pts
+    cell = np.floor((pts - pts.min(axis=0)) / param("cluster_voxel")).astype(int)
+    grid = np.zeros(cell.max(axis=0) + 1, dtype=bool)
+    grid[tuple(cell.T)] = True
+    pieces, _n = label(grid, structure=np.ones((3, 3, 3)))
+    piece = pieces[tuple(cell.T)]
+    sizes = np.bincount(piece)
+    keep = (sizes[piece] >= param("cluster_min_share") * len(pts)) | (piece == np.argmax(sizes))
+    return pts[keep]
+
+
+def round_part(know: CategoryKnowledge, category: URIRef, part_cls: URIRef | None) -> bool:
+    """Whether a part (None: the object taken whole) is mirrored through its vertical axis.
+
+    Every part but a handle of a rotationally symmetric category; of a mug or cup (whose handle breaks the
+    symmetry, so the KB gives them none), the body only (the rule perception.objects splits parts by).
+    """
+    if part_cls is not None and know.is_a(part_cls, AKB.Handle):
+        return False
+    if know.symmetry(category) == AKB.RotationalSymmetry:
+        return True
+    mug = any(know.is_a(category, c) for c in (AKB.Mug, AKB.Cup))
+    return mug and part_cls is not None and know.is_a(part_cls, AKB.Body)
+
+
+def short_name(obj: PerceivedObject, part_name: str) -> str:
+    """`mug0_handle` -> `handle`: parts keyed as the planner and ObjectGeometry.from_model key them."""
+    prefix = f"{obj.name}_"
+    return part_name[len(prefix):] if part_name.startswith(prefix) else part_name
+
+
+def completed_parts(obj: PerceivedObject, support: SupportPlane, know: CategoryKnowledge) -> dict[str, np.ndarray]:
+    """Each perceived part's completed points by short name (the object's own name when it has no parts:
+    the planner's part_iri takes that for the object itself).
+
+    The round parts share one axis, fitted on the body's footprint when there is a body (a neck's or a
+    handle's few points would place it badly), else on the object's; they are mirrored only when that
+    footprint is :func:`upright` (a screwdriver is round about its own axis, and lies on the table).
+    """
+    pieces = [(short_name(obj, p.name), p.cls, p.points) for p in obj.parts] or [(obj.name, None, obj.points)]
+    base = seen_part(next((p.points for p in obj.parts if know.is_a(p.cls, AKB.Body)), obj.points), support)
+    stands = upright(base)
+    centre = axis_centre(base) if stands else None
+    out = {}
+    for name, cls, pts in pieces:
+        seen = seen_part(pts, support)
+        is_base = cls is None or know.is_a(cls, AKB.Body) or len(pieces) == 1
+        low = float(support.above(seen).min()) if len(seen) else 0.0
+        drop = is_base or low <= param("support_drop_gap")
+        out[name] = complete(seen, support, stands and round_part(know, obj.category, cls), centre, drop)
+    return out
+
+
+def axis_centre(points: np.ndarray) -> np.ndarray:
+    """(x, y) of a round part's vertical axis: a least-squares circle on the rim of its footprint, the points
+    within axis_rim_width of the footprint's convex hull.
+
+    A camera above a round part sees its front wall and its top: the top's far edge closes the footprint's
+    outline into the whole circle, while the top's inside (a can's lid, a bottle's shoulder step, a mug's
+    floor) lies within it and would pull a fit on every point towards the camera.
+    """
+    xy = points[:, :2]
+    try:
+        outline = ConvexHull(xy)
+    except QhullError:  # all in a line: nothing to tell the rim from
+        return _circle(xy)[0]
+    inside = -(xy @ outline.equations[:, :2].T + outline.equations[:, 2]).max(axis=1)  # distance to the outline
+    rim = xy[inside <= param("axis_rim_width")]
+    return _circle(rim if len(rim) >= 3 else xy)[0]
+
+
+def upright(points: np.ndarray) -> bool:
+    """Whether a round part stands on its axis: its footprint is no longer than upright_max_elongation times
+    its width (a standing cylinder seen from one side shows a half disc, 2:1 at most; a lying one a strip)."""
+    if len(points) < MIN_POINTS:
+        return False
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    axes = np.linalg.eigh(xy.T @ xy)[1]
+    span = np.ptp(np.percentile(xy @ axes, [2, 98], axis=0), axis=0)  # robust extents, short axis first
+    return bool(span[1] <= param("upright_max_elongation") * max(span[0], 1e-6))
+
+
+def seen_part(points: np.ndarray, support: SupportPlane) -> np.ndarray:
+    """A part's points that are the part: off the table (:func:`off_support`), in its main pieces
+    (:func:`main_clusters`)."""
+    return main_clusters(off_support(points, support))
+
+
+def hull(points: np.ndarray) -> trimesh.Trimesh:
+    """The points' convex hull as a mesh (what the planner samples and checks; see :func:`_qhull`)."""
+    pts, h = _qhull(points)
+    return trimesh.convex.convex_hull(pts[h.vertices])
+
+
+def hull_mass(part_points: dict[str, np.ndarray]) -> tuple[float, np.ndarray]:
+    """Total volume (m^3) and volume-weighted centroid of the parts' convex hulls: the centre of mass of one
+    uniform material (where hulls overlap, as a neck's and a body's do at the shoulder, that volume counts
+    twice). Computed on qhull's facets directly: a mesh per part is the planner's to build."""
+    vols, cents = zip(*(_volume_centroid(*_qhull(p)) for p in part_points.values()))
+    v = np.array(vols)
+    return float(v.sum()), (v[:, None] * np.array(cents)).sum(axis=0) / v.sum()
+
+
+def _qhull(points: np.ndarray) -> tuple[np.ndarray, ConvexHull]:
+    """The points and their convex hull; points that span no volume (a sheet on the table, a few points) are
+    first given MIN_THICKNESS along each axis, so that every part has a hull."""
+    pts = np.asarray(points, dtype=float)
+    try:
+        h = ConvexHull(pts)
+        if h.volume > 0:
+            return pts, h
+    except (QhullError, ValueError):
+        pass
+    pts = np.vstack([pts] + [pts + d for d in MIN_THICKNESS * np.eye(3)])
+    return pts, ConvexHull(pts)
+
+
+def _volume_centroid(points: np.ndarray, h: ConvexHull) -> tuple[float, np.ndarray]:
+    """Volume and centroid of a convex hull, as tetrahedra from an inner point to each facet."""
+    tri = points[h.simplices]
+    ref = points[h.vertices].mean(axis=0)
+    a, b, c = tri[:, 0] - ref, tri[:, 1] - ref, tri[:, 2] - ref
+    vol = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c))) / 6
+    centre = (tri.sum(axis=1) + ref) / 4
+    return float(vol.sum()), (vol[:, None] * centre).sum(axis=0) / vol.sum()
+
+
+def perceived_geometry(obj: PerceivedObject, support: SupportPlane, know: CategoryKnowledge) -> ObjectGeometry:
+    """The object as the planner takes it: one completed convex hull per part, keyed by short part name, and
+    the hulls' centroid as its centre of mass (see :func:`completed_parts` and :func:`hull_mass`)."""
+    parts = completed_parts(obj, support, know)
+    hulls = {name: hull(pts) for name, pts in parts.items()}
+    return ObjectGeometry(obj.name, hulls, hull_mass(parts)[1], pieces={p: [h] for p, h in hulls.items()})
+
+
+def perceived_obstacles(objects: list[PerceivedObject], support: SupportPlane,
+                        know: CategoryKnowledge) -> dict[str, ObjectGeometry]:
+    """Every perceived object's completed geometry, by name (the obstacles of a plan, and its target)."""
+    return {o.name: perceived_geometry(o, support, know) for o in objects}
