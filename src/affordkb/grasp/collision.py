@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from affordkb.geometry.bodies import convex
 from affordkb.geometry.object_geometry import ObjectGeometry
 from affordkb.geometry.sweeps import sweep
 from affordkb.grasp.candidate import GraspCandidate
@@ -89,8 +90,12 @@ class CollisionChecker:
 
     def __init__(self, obstacles: dict[str, list[fcl.CollisionObject]], table_top: float | None,
                  hand: PandaHand | None = None, preshape: bool = True,
-                 bounds: dict[str, np.ndarray] | None = None):
+                 bounds: dict[str, np.ndarray] | None = None, self_margin: float = 0.0):
         self.hand = hand or PandaHand.load()
+        # How far the hand may reach into the object it grasps: a perceived object's hull is off by the masks'
+        # and the depth's error, and a hand that may not touch it where it is a few millimetres too fat finds
+        # no grasp on a mug's handle next to its body. The obstacles keep their full size.
+        self.self_margin = self_margin
         self.table_top = table_top
         self.preshape = preshape
         self._managers = {name: _manager(objs) for name, objs in obstacles.items() if objs}
@@ -101,9 +106,10 @@ class CollisionChecker:
 
     @classmethod
     def from_geometries(cls, geoms: dict[str, ObjectGeometry], table_top: float | None,
-                        hand: PandaHand | None = None, preshape: bool = True) -> CollisionChecker:
+                        hand: PandaHand | None = None, preshape: bool = True,
+                        self_margin: float = 0.0) -> CollisionChecker:
         return cls({n: g.obstacle_pieces() for n, g in geoms.items()}, table_top, hand, preshape,
-                   bounds={n: g.bounds for n, g in geoms.items()})
+                   bounds={n: g.bounds for n, g in geoms.items()}, self_margin=self_margin)
 
     # -- the hand along the path -------------------------------------------------------------------
     def phases(self, candidate: GraspCandidate, approach_distance: float = 0.10, lift_height: float = 0.30,
@@ -137,10 +143,12 @@ class CollisionChecker:
 
     # -- checks ------------------------------------------------------------------------------------
     def _target_manager(self, target: ObjectGeometry) -> fcl.DynamicAABBTreeCollisionManager:
-        if target.name in self._managers:
+        if target.name in self._managers and not self.self_margin:
             return self._managers[target.name]
         if self._target_cache is None or self._target_cache[0] != id(target):
-            self._target_cache = (id(target), _manager(target.obstacle_pieces()))
+            pieces = [convex(_shrunk(m.vertices, self.self_margin)) for _p, m in target.all_pieces] \
+                if self.self_margin else target.obstacle_pieces()
+            self._target_cache = (id(target), _manager(pieces))
         return self._target_cache[1]
 
     def hits(self, candidate: GraspCandidate, target: ObjectGeometry, approach_distance: float = 0.10,
@@ -185,3 +193,13 @@ def annotate(candidates: Iterable[GraspCandidate], checker: CollisionChecker, ta
         c.collides_with = checker.check(c, target, approach_distance, lift_height, steps)
         c.collision_free = not c.collides_with
     return out
+
+
+def _shrunk(vertices: np.ndarray, margin: float) -> np.ndarray:
+    """A convex piece's vertices moved ``margin`` toward its centroid (all the way for those nearer): about the
+    piece eroded by the margin, enough for a tolerance of millimetres."""
+    v = np.asarray(vertices, dtype=float)
+    c = v.mean(axis=0)
+    d = v - c
+    r = np.linalg.norm(d, axis=1, keepdims=True)
+    return c + d * np.maximum(0.0, 1.0 - margin / np.maximum(r, 1e-12))

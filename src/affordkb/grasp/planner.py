@@ -52,6 +52,9 @@ class PlanSettings:
     # checked. Unchecked candidates are not offered to the rules: each ranks below a checked free one.
     free_per_part: int = 3
     max_checks_per_part: int = 400
+    # Surface points drawn on each part at the least (sampler.py): a perceived part seen from one side (a mug's
+    # handle, 2 % of the surface) gets a handful by area alone. 0: by area only, as on the simulator's models.
+    min_part_samples: int = 0
 
 
 def by_id_part(candidates: list[GraspCandidate], cid: int) -> str:
@@ -144,7 +147,8 @@ class GraspPlanner:
         A candidate the `veto` names anything for counts as colliding with those names (it is not one of
         the `free_per_part`), so that the search goes on past it."""
         s = self.settings
-        cands = sample_antipodal(target, n=s.candidates, seed=s.seed, approaches=s.approaches)
+        cands = sample_antipodal(target, n=s.candidates, seed=s.seed, approaches=s.approaches,
+                                 min_part_samples=s.min_part_samples)
         stability(cands, target.com, param("lambda_com"))
         for part in sorted({c.part for c in cands}):
             mine = [c for c in cands if c.part == part]

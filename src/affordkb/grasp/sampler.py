@@ -37,12 +37,10 @@ def _basis(axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pairs(geom: ObjectGeometry, part: str | None, n: int, rng: np.random.Generator, cone: float,
-           hand: PandaHand) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str, float]]:
+           hand: PandaHand, min_part_samples: int = 0
+           ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, str, float]]:
     """Antipodal contact pairs: (p, q, n_p, n_q, part, s_geom)."""
-    names = [part] if part is not None else list(geom.parts)
-    mesh = trimesh.util.concatenate([geom.parts[p] for p in names])
-    pts, faces = trimesh.sample.sample_surface(mesh, n, seed=int(rng.integers(2**31)))
-    normals = mesh.face_normals[faces]
+    pts, normals = _surface_points(geom, part, n, rng, min_part_samples)
     lo, hi = geom.bounds
     reach = 2.0 * float(np.linalg.norm(hi - lo)) + 0.01  # start every line outside the object
     dirs = -normals
@@ -73,6 +71,27 @@ def _pairs(geom: ObjectGeometry, part: str | None, n: int, rng: np.random.Genera
     return out
 
 
+def _surface_points(geom: ObjectGeometry, part: str | None, n: int, rng: np.random.Generator,
+                    min_part_samples: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points drawn evenly over the part's (or the object's) surface with their outward normals; over the
+    whole object, each part whose share of the ``n`` is below ``min_part_samples`` gets that many more drawn on
+    it alone (drawn after the others: the first ``n`` are the same either way)."""
+    names = [part] if part is not None else list(geom.parts)
+    mesh = trimesh.util.concatenate([geom.parts[p] for p in names])
+    pts, faces = trimesh.sample.sample_surface(mesh, n, seed=int(rng.integers(2**31)))
+    normals = [mesh.face_normals[faces]]
+    pts = [pts]
+    if part is None and len(names) > 1 and min_part_samples > 0:
+        total = float(mesh.area) or 1.0
+        for p in names:
+            m = geom.parts[p]
+            if n * float(m.area) / total < min_part_samples:
+                extra, f = trimesh.sample.sample_surface(m, min_part_samples, seed=int(rng.integers(2**31)))
+                pts.append(extra)
+                normals.append(m.face_normals[f])
+    return np.vstack(pts), np.vstack(normals)
+
+
 def _palm_depth(geom: ObjectGeometry, mids: np.ndarray, rots: np.ndarray, widths: np.ndarray,
                 hand: PandaHand) -> np.ndarray:
     """How far to back each grasp off along its approach so the palm clears the object (m, capped)."""
@@ -99,7 +118,7 @@ def _palm_depth(geom: ObjectGeometry, mids: np.ndarray, rots: np.ndarray, widths
 
 def sample_antipodal(geom: ObjectGeometry, part: str | None = None, n: int = 300, seed: int = 0,
                      friction: float = 0.8, approaches: int = 6, hand: PandaHand | None = None,
-                     ) -> list[GraspCandidate]:
+                     min_part_samples: int = 0) -> list[GraspCandidate]:
     """Antipodal grasp candidates on a part (or the whole object), reproducible for a seed.
 
     Args:
@@ -111,6 +130,8 @@ def sample_antipodal(geom: ObjectGeometry, part: str | None = None, n: int = 300
         approaches: Approach directions per pair, evenly spread around the closing axis from the most
             downward one (or half a step on, for a seeded half of the pairs).
         hand: The hand (default: the Panda hand).
+        min_part_samples: Over the whole object, draw at least this many points on each part (see
+            :func:`_surface_points`).
 
     Returns:
         Candidates with ids 0..N-1, s_geom = 1 - (largest normal angle / cone half-angle). The grip site
@@ -124,7 +145,7 @@ def sample_antipodal(geom: ObjectGeometry, part: str | None = None, n: int = 300
     hand = hand or PandaHand.load()
     rng = np.random.default_rng(seed)
     cone = float(np.arctan(friction))
-    pairs = _pairs(geom, part, n, rng, cone, hand)
+    pairs = _pairs(geom, part, n, rng, cone, hand, min_part_samples)
     if not pairs:
         return []
     p, q, n_p, n_q = (np.array([pr[k] for pr in pairs]) for k in range(4))
