@@ -99,9 +99,11 @@ SKILLS_AS_THEY_WERE = {
     "door_reach_pos_tolerance": 0.01, "door_push_past": 0.01, "door_closed_fraction": 0.5, "door_back_out": 0.06,
     "door_rise": 0.06,
 }
+# Added since, with the perceived runs' feel of "held" (not literals before).
+NEW_SKILLS = {"held_min_width": 0.003, "held_min_force": 1.0}
 
 
 def test_the_skills_parameters_are_the_numbers_the_code_had():
     skills = load_params().skills
-    assert {f.name for f in fields(SkillParams)} == set(SKILLS_AS_THEY_WERE)
-    assert {f.name: getattr(skills, f.name) for f in fields(SkillParams)} == SKILLS_AS_THEY_WERE
+    assert {f.name for f in fields(SkillParams)} == set(SKILLS_AS_THEY_WERE) | set(NEW_SKILLS)
+    assert {f.name: getattr(skills, f.name) for f in fields(SkillParams)} == SKILLS_AS_THEY_WERE | NEW_SKILLS

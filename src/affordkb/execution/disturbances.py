@@ -20,6 +20,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from affordkb.params_file import ParamsError, typed
+from affordkb.sim.oracle import outside
 
 
 @dataclass(frozen=True)
@@ -163,6 +164,7 @@ class Push:
             raise ValueError("give a Push either an offset or a velocity")
 
     @classmethod
+    @outside("the experimenter: choosing a push")
     def for_trial(cls, settings: PushSettings, at: Situation) -> Push | None:
         """At a step drawn from the trial's stream, the neighbour that can get there soonest shoved into the open
         fingers' path to the planned grasp (:func:`push_into_path`), or, when none can, the nearest neighbour
@@ -182,6 +184,7 @@ class Push:
         return push
 
     @classmethod
+    @outside("the experimenter: aiming a push")
     def toward(cls, env, neighbour: str, point, distance: float, at_step: int) -> Push:
         """A shove of ``distance`` (m) horizontally from the neighbour's origin toward ``point`` (world)."""
         d = np.asarray(point, dtype=float)[:2] - env.object_pose(neighbour)[0][:2]
@@ -194,6 +197,7 @@ class Push:
             self.fired_at = skills.steps
         return False  # a disturbance never stops the skill itself
 
+    @outside("the experimenter: a push")
     def apply(self, env) -> None:
         joint = env.objects[self.neighbour].free_joint
         if joint is None:
@@ -250,6 +254,7 @@ class ArmError:
         return pose.shifted(self.offset)
 
 
+@outside("the experimenter: aiming a push")
 def push_into_path(env, obj: str, grasp: np.ndarray, at_step: int, standoff: float, clearance: float = 0.01,
                    max_shove: float = 0.12, neighbours=None, threshold: float | None = None) -> Push | None:
     """The shortest horizontal shove that puts a neighbour of `obj` into the open fingers' approach to

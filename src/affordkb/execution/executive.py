@@ -129,9 +129,11 @@ class Executive:
         from affordkb.kb.params import param
         from affordkb.sim import measure
         from affordkb.sim.gripper import force_limited_grip
+        from affordkb.sim.oracle import outside
         from affordkb.sim.skills import Outcome, Pose, Reason
 
-        z0 = float(self.env.object_pose(plan.object)[0][2])
+        with outside("the judge: the lift's height"):
+            z0 = float(self.env.object_pose(plan.object)[0][2])
         t0 = time.perf_counter()
         replans = 0
         # A force-limited grip: the position servo would squeeze a thin handle far less than a body.
@@ -170,13 +172,15 @@ class Executive:
                            f"(was {c.id} on the {c.part})")
                 c = new.best
             held = skills.holds(plan.object)
-            lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
-            force = measure.grip_force(self.env, plan.object).mean
+            with outside("the judge: lift, grip force"):
+                lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
+                force = measure.grip_force(self.env, plan.object).mean
         log.append(f"attempt {attempt}: grasp {c.id} on the {c.part}: {out.reason.value} "
                    f"({out.steps} control steps, {time.perf_counter() - t0:.1f} s), lifted {lifted:.1f} cm")
         if out.ok and held:
             slip = out.detail.get("slip")
-            part = touched_part(self.env, plan.object) or c.part
+            with outside("the judge: the part touched"):
+                part = touched_part(self.env, plan.object) or c.part
             return Execution(True, attempt, c.id, part, "ok", slip and slip.max_mm, slip and slip.max_deg,
                              force, lifted, replans=replans, planned_part=c.part)
         return Execution(False, attempt, None, None, out.reason.value, replans=replans, planned_part=c.part)

@@ -13,6 +13,7 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
 from affordkb.sim.mjcf import PartObject
+from affordkb.sim.oracle import oracle_read
 from affordkb.sim.params import SimParams, default_params
 from affordkb.sim.scene import SceneLayout
 
@@ -219,10 +220,12 @@ class AffordEnv(ManipulationEnv):
 
     def object_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """World position and (w, x, y, z) quaternion of an object's root body."""
+        oracle_read(self, "env.object_pose")
         bid = self.body_ids[name]
         return self.sim.data.body_xpos[bid].copy(), self.sim.data.body_xquat[bid].copy()
 
     def object_pose_matrix(self, name: str) -> np.ndarray:
+        oracle_read(self, "env.object_pose_matrix")
         bid = self.body_ids[name]
         t = np.eye(4)
         t[:3, :3] = self.sim.data.body_xmat[bid].reshape(3, 3)
@@ -230,6 +233,7 @@ class AffordEnv(ManipulationEnv):
         return t
 
     def body_pose_matrix(self, obj: str, body: str = "main") -> np.ndarray:
+        oracle_read(self, "env.body_pose_matrix")
         bid = self.sim.model.body_name2id(self.objects[obj].body_name(body))
         t = np.eye(4)
         t[:3, :3] = self.sim.data.body_xmat[bid].reshape(3, 3)
@@ -237,6 +241,7 @@ class AffordEnv(ManipulationEnv):
         return t
 
     def joint_position(self, obj: str, body: str) -> float:
+        oracle_read(self, "env.joint_position")
         return float(self.sim.data.get_joint_qpos(self.objects[obj].joint_of(body)))
 
     def set_joint_position(self, obj: str, body: str, q: float) -> None:
@@ -245,6 +250,7 @@ class AffordEnv(ManipulationEnv):
 
     def part_world_point(self, obj: str, part: str) -> np.ndarray:
         """Mean of the world positions of a part's geoms (a handy grasp target)."""
+        oracle_read(self, "env.part_world_point")
         ids = [self.sim.model.geom_name2id(g) for g in self.objects[obj].part_geoms(part)]
         return self.sim.data.geom_xpos[ids].mean(axis=0)
 

@@ -50,6 +50,18 @@ def finger_actuators(env) -> np.ndarray:
     return np.array([m.actuator_name2id(n) for n in names], dtype=int)
 
 
+def finger_width(env) -> float:
+    """The gap between the fingers (m), from their joints: the hand's own sense."""
+    d = env.sim.data
+    q = [float(d.get_joint_qpos(j)) for j in env.robots[0].gripper["right"].joints]
+    return abs(q[0] - q[1])
+
+
+def finger_force(env) -> float:
+    """The fingers' mean actuator force (N): how hard the servos press, the hand's own sense."""
+    return float(np.abs(env.sim.data.actuator_force[finger_actuators(env)]).mean())
+
+
 def set_grip_force(env, newtons: float, stiffness: float = 1.0e4) -> None:
     """Turns the finger servos into a force-limited grip of ``newtons`` per finger.
 

@@ -16,6 +16,8 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from affordkb.sim.oracle import oracle_read, outside
+
 
 # -- contacts ---------------------------------------------------------------------------------------------
 def _ids(env, names) -> np.ndarray:
@@ -50,6 +52,7 @@ def table_geoms(env) -> np.ndarray:
 
 
 def _contact_pairs(env) -> np.ndarray:
+    oracle_read(env, "a contact query")
     d = env.sim.data
     n = d.ncon
     if n == 0:
@@ -102,6 +105,7 @@ class GripForce:
 
 def grip_force(env, obj: str) -> GripForce:
     """Sums contact normal forces between each finger (pad and finger geoms) and the object."""
+    oracle_read(env, "measure.grip_force")
     g = env.gripper.important_geoms
     left = _ids(env, g["left_finger"])
     right = _ids(env, g["right_finger"])
@@ -135,7 +139,8 @@ class Slip:
 
 
 class SlipTracker:
-    """Tracks the object's pose in the grip-site frame; call :meth:`update` each control step."""
+    """Tracks the object's pose in the grip-site frame; call :meth:`update` each control step. The judge's
+    measurement (a trial's stability column), never a decision: it reads the simulator outside the guard."""
 
     def __init__(self, env, obj: str):
         self.env = env
@@ -151,7 +156,8 @@ class SlipTracker:
         hand = np.eye(4)
         hand[:3, :3] = d.site_xmat[self._sid].reshape(3, 3)
         hand[:3, 3] = d.site_xpos[self._sid]
-        return np.linalg.inv(hand) @ self.env.object_pose_matrix(self.obj)
+        with outside("the judge: slip in the hand"):
+            return np.linalg.inv(hand) @ self.env.object_pose_matrix(self.obj)
 
     def update(self) -> tuple[float, float]:
         rel = self._relative()
@@ -210,19 +216,22 @@ def collisions(env, target: str | None = None, held: str | None = None) -> list[
 
 
 class DisplacementMonitor:
-    """Remembers where the non-target movable objects were and reports those moved more than 1 cm."""
+    """Remembers where the non-target movable objects were and reports those moved more than 1 cm (the judge's:
+    it reads the simulator outside the guard)."""
 
     def __init__(self, env, exclude: tuple[str, ...] = (), threshold: float | None = None):
         self.env = env
         self.threshold = env.params.measure.displacement_threshold if threshold is None else threshold
-        self.start = {
-            n: env.object_pose(n)[0]
-            for n, o in env.objects.items()
-            if o.model.movable and n not in exclude
-        }
+        with outside("the judge: displacement"):
+            self.start = {
+                n: env.object_pose(n)[0]
+                for n, o in env.objects.items()
+                if o.model.movable and n not in exclude
+            }
 
     def displacements(self) -> dict[str, float]:
-        return {n: float(np.linalg.norm(self.env.object_pose(n)[0] - p)) for n, p in self.start.items()}
+        with outside("the judge: displacement"):
+            return {n: float(np.linalg.norm(self.env.object_pose(n)[0] - p)) for n, p in self.start.items()}
 
     def displaced(self) -> dict[str, float]:
         return {n: d for n, d in self.displacements().items() if d > self.threshold}

@@ -82,6 +82,8 @@ class SkillParams:
 
     approach_speed: float
     approach_hold_factor: int
+    held_min_width: float
+    held_min_force: float
     reconfigure_tolerance_factor: float
     carry_speed: float
     carry_pos_tolerance: float

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from affordkb.sim import arm, measure
+from affordkb.sim.gripper import finger_force, finger_width
 from affordkb.sim.params import ControlParams, SkillParams
 
 OPEN, CLOSE = -1.0, 1.0
@@ -113,11 +114,14 @@ class Skills:
         callback: Called as ``callback(skills, skill_name)`` after every control step; return True to stop.
         params: Control parameters (default: the environment's).
         skill_params: The skills' speeds and tolerances (default: the environment's).
+        feel: Tell "held" from the gripper's width and force, as a real hand does, instead of from the
+            simulator's contacts (default: in a perceived run, see :mod:`affordkb.sim.oracle`).
     """
 
     def __init__(self, env, callback: StepCallback | None = None, params: ControlParams | None = None,
-                 skill_params: SkillParams | None = None):
+                 skill_params: SkillParams | None = None, feel: bool | None = None):
         self.env = env
+        self.feel = getattr(env, "perceived_run", False) if feel is None else feel
         self.callback = callback
         self.p = params or env.params.control
         self.sp = skill_params or env.params.skills
@@ -146,8 +150,14 @@ class Skills:
         return self.env.control_freq
 
     def holds(self, obj: str) -> bool:
-        """Both finger pads touch ``obj`` (robosuite's grasp check)."""
-        return measure.grasp_held(self.env, obj)
+        """Whether the hand holds ``obj``: both finger pads touch it (robosuite's grasp check); with ``feel``, the
+        fingers were told to close and stopped apart, pressing (a hand that feels cannot tell which object it
+        holds: the one it closed on)."""
+        if not self.feel:
+            return measure.grasp_held(self.env, obj)
+        sp = self.sp
+        return self.grip == CLOSE and finger_width(self.env) > sp.held_min_width and \
+            finger_force(self.env) > sp.held_min_force
 
     def resync(self) -> None:
         """Takes the measured pose as the commanded one (after an external reset)."""
@@ -262,9 +272,10 @@ class Skills:
         out = self._gripper(CLOSE, self.p.gripper_close_steps, "close")
         if not out.ok or obj is None:
             return out
-        if not measure.grasp_held(self.env, obj):
+        if not self.holds(obj):
             return Outcome("close", Reason.NO_GRASP, out.steps)
-        return Outcome("close", Reason.OK, out.steps, {"grip_force": measure.grip_force(self.env, obj)})
+        return Outcome("close", Reason.OK, out.steps, {"grip_force": finger_force(self.env) if self.feel
+                                                       else measure.grip_force(self.env, obj)})
 
     def release(self) -> Outcome:
         return self._gripper(OPEN, self.p.gripper_open_steps, "release")
@@ -280,7 +291,7 @@ class Skills:
         def watch(sk: Skills, name: str) -> bool | None:
             if tracker is not None:
                 tracker.update()
-                if not measure.grasp_held(self.env, obj):
+                if not self.holds(obj):
                     lost["flag"] = True
                     return True
             return user_cb(sk, name) if user_cb is not None else None
