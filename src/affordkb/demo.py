@@ -16,7 +16,8 @@ def step(n: int, text: str) -> None:
 
 
 def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", seed: int = 0,
-             out_dir: str | Path = "runs", execute: bool = True, encoder: str = "auto") -> int:
+             out_dir: str | Path = "runs", execute: bool = True, encoder: str = "auto",
+             perception: str = "perceived") -> int:
     t_start = time.perf_counter()
     from affordkb.grasp.draw import draw_grasps
     from affordkb.perception.draw import draw
@@ -24,10 +25,11 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
 
     run = Path(out_dir) / f"demo-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     run.mkdir(parents=True, exist_ok=True)
-    print(f"affordkb demo: \"{instruction}\" in the built-in scene {scene!r} (seed {seed}); run folder {run}")
+    print(f"affordkb demo: \"{instruction}\" in the built-in scene {scene!r} (seed {seed}, perception {perception}); "
+          f"run folder {run}")
 
     step(1, "knowledge base: SWI-Prolog with the rules, the ontology and kb/ loaded")
-    p = Pipeline(scene, seed=seed, encoder=encoder)
+    p = Pipeline(scene, seed=seed, encoder=encoder, perception=perception)
     print(f"  grounding encoder {p.builder.grounder.encoder_name}, detector {p.builder.detector.name}")
 
     step(2, "language: the instruction grounded onto the ontology")

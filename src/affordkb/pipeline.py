@@ -14,61 +14,59 @@ from affordkb.execution.executive import Execution, Executive
 from affordkb.execution.knowledge import StoreKB
 from affordkb.execution.monitor import ExecutionMonitor
 from affordkb.geometry.object_geometry import ObjectGeometry
-from affordkb.grasp.collision import CollisionChecker
 from affordkb.grasp.plan import GraspPlan
-from affordkb.grasp.planner import GraspPlanner, Veto
-from affordkb.kb.engine import PrologEngine, shared_engine
-from affordkb.kb.goals import Var, conj, goal
+from affordkb.kb.engine import PrologEngine
 from affordkb.kb.namespace import AKB
-from affordkb.kb.store import Store, knowledge_graph
-from affordkb.perception.scene_graph import SceneGraph, SceneGraphBuilder, SceneWriter
+from affordkb.kb.store import Store
+from affordkb.perceived_scene import PerceivedScene
+from affordkb.perception.scene_graph import SceneGraph, SceneGraphBuilder
 from affordkb.perception.sources import frame_from_sim
 from affordkb.sim.params import ROBOT_BASE
 
+PERCEPTION_MODES = ("perceived", "oracle")
 POSE_SOURCES = ("oracle", "tracker")
 
 
-class Pipeline:
+class Pipeline(PerceivedScene):
     """A built-in scene with its knowledge base, perception, planner and executive."""
 
     def __init__(self, scene: str, seed: int = 0, engine: PrologEngine | None = None, store: Store | None = None,
                  encoder: str = "auto", camera: str = "agentview", size: int = 256, layout=None,
-                 target: str | None = None, builder: SceneGraphBuilder | None = None, poses: str = "oracle") -> None:
+                 target: str | None = None, builder: SceneGraphBuilder | None = None,
+                 perception: str = "perceived", poses: str | None = None) -> None:
         """`scene` names a built-in scene, or, with `layout` given, only the scene's graph in the store.
         `builder` shares a scene-graph builder (its language model takes seconds to load) across pipelines.
-        `poses` is where the execution monitor gets object poses: "oracle" (the simulator's state) or "tracker"
-        (the pose stage on the camera: :class:`~affordkb.pose.source.TrackedPoses`)."""
+
+        `perception` is "perceived" (the default) or "oracle". Perceived: the camera's depth and the detector's
+        masks carry the sensor's noise, the planner plans on the perceived geometry (completed observed points,
+        their centre of mass, the fitted table), the monitor's poses come from the pose tracker, "held" from the
+        gripper's width and force, and the environment refuses every other read of its state
+        (:mod:`affordkb.sim.oracle`). Oracle: all of these from the simulator's state, for ablations.
+        `poses` overrides where the monitor's poses come from: "oracle" (the simulator) or "tracker"
+        (:class:`~affordkb.pose.source.TrackedPoses`)."""
+        if perception not in PERCEPTION_MODES:
+            raise ValueError(f"unknown perception mode {perception!r}; known: {', '.join(PERCEPTION_MODES)}")
+        poses = poses or ("tracker" if perception == "perceived" else "oracle")
         if poses not in POSE_SOURCES:
             raise ValueError(f"unknown pose source {poses!r}; known: {', '.join(POSE_SOURCES)}")
+        self.perception = perception
         from affordkb.sim.builtin import builtin_scene
 
-        self.scene, self.seed, self.camera, self.size = scene, seed, camera, size
+        self.seed, self.camera, self.size = seed, camera, size
         if layout is None:
             self.layout, self.target = builtin_scene(scene, seed)
         else:
             self.layout, self.target = layout, target
-        self.engine = engine or shared_engine()
-        if store is None:
-            store = Store(engine=self.engine)
-            # The engine outlives pipelines: a scene of this name left in Prolog by an earlier pipeline
-            # would mix its triples with ours (two risk scores on one edge).
-            store.drop(scene)
-        self.store = store
-        self.kb = builder.kb if builder is not None else knowledge_graph()
-        self.builder = builder or SceneGraphBuilder(self.kb, encoder=encoder, robot_base=ROBOT_BASE)
-        self.writer = SceneWriter(self.store, scene)
-        self.planner = GraspPlanner(self.engine)
+        super().__init__(scene, engine, store, builder, encoder, robot_base=ROBOT_BASE)
         self.env = None
         self.cameras = None  # one offscreen renderer per environment, made on the first render
-        self.frame = None
-        self.graph: SceneGraph | None = None
-        self.written: tuple[int, int] = (0, 0)  # (added, removed) triples of the last perceive's write
         self.skills = None  # the live Skills after execute (the object held), for carry and the caller
         self.monitors: list[ExecutionMonitor] = []  # the execution monitors of the last execute and carries since
         self.poses = poses
         self.tracked = None  # the TrackedPoses of this episode (poses="tracker"), made by the first monitor
         self._meshes = None  # the scene's object meshes, exported once (what a user registers as CAD files)
         self._estimates: dict[str, list] = {}  # the PoseEstimate triples written last, per object
+        self._detector = None  # perceived runs: the sim detector with segmentation noise
 
     def reset(self) -> None:
         """Build (or reset) the simulated scene to its fixed initial state and let it settle."""
@@ -76,6 +74,8 @@ class Pipeline:
 
         if self.env is None:
             self.env = make_env(self.layout)
+            # The guard (sim.oracle): from here on only the judge and the experimenter read the simulator's state.
+            self.env.perceived_run = self.perception == "perceived"
         else:
             self.env.reset()
         self.env.settle()
@@ -87,46 +87,76 @@ class Pipeline:
         `target` is the object about to be grasped and `held` the one in the hand (risk edges go from it,
         and it is written as held: akb:holds).
         """
-        from affordkb.sim.camera import Cameras
-
         if self.env is None:
             self.reset()
+        frame = frame_from_sim(self.camera_rig().render(self.camera), time=time_s)
+        return self.perceive_frame(frame, target=target, held=held, detector=self.detector())
+
+    def use_perception(self, mode: str) -> None:
+        """Switch the perception mode (see the constructor) for what comes next: perceive again before planning."""
+        if mode not in PERCEPTION_MODES:
+            raise ValueError(f"unknown perception mode {mode!r}; known: {', '.join(PERCEPTION_MODES)}")
+        if mode == self.perception:
+            return
+        self.perception, self.poses = mode, "tracker" if mode == "perceived" else "oracle"
+        self.cameras, self._detector, self.tracked = None, None, None  # made again, with or without noise
+        if self.env is not None:
+            self.env.perceived_run = mode == "perceived"
+
+    def camera_rig(self):
+        """The environment's cameras (one offscreen renderer), made once; in a perceived run depth is noisy."""
         if self.cameras is None:
-            self.cameras = Cameras(self.env, width=self.size, height=self.size)
-        self.frame = frame_from_sim(self.cameras.render(self.camera), time=time_s)
-        self.graph = self.builder.build(self.frame, target=target, held=held)
-        self.written = self.writer.write(self.graph)
-        return self.graph
+            from affordkb.sim.camera import Cameras
+            from affordkb.sim.depth_noise import DepthNoise
 
-    def find(self, category) -> str:
-        """The perceived object of a category (IRI or local name), asked of the knowledge base."""
-        cls = category if str(category).startswith("http") else str(AKB[str(category)])
-        o = Var("O")
-        rows = self.engine.query(conj(goal("instance_of", o, cls), goal("object", o)), scene=self.scene, limit=10).rows
-        if not rows:
-            raise LookupError(f"no perceived object of category {cls.split('#')[-1]} in scene {self.scene}")
-        return str(rows[0]["O"]).split("#")[-1]
+            noise = DepthNoise.from_settings() if self.perception == "perceived" else None
+            self.cameras = Cameras(self.env, width=self.size, height=self.size, depth_noise=noise, seed=self.seed)
+        return self.cameras
 
-    def plan(self, task: str, obj: str, method: str = "full", veto: Veto | None = None
-             ) -> tuple[GraspPlan, ObjectGeometry, CollisionChecker]:
-        """Plan a grasp. Geometry comes from the simulator's models at their true poses (pose estimation is a
-        later stage); the object's category, parts and the knowledge come from the scene graph. `veto` rules
-        candidates out beyond the planner's checks (see GraspPlanner.plan; a replan passes the monitor's)."""
-        from affordkb.sim.poses import object_geometry, scene_geometries
+    def detector(self):
+        """The scene graph's detector: the builder's, or in a perceived run the sim detector with segmentation
+        noise (seeded by the scene's seed, so that a trial sees the same masks whichever worker runs it)."""
+        if self.perception != "perceived" or getattr(self.builder.detector, "name", "") != "sim":
+            return self.builder.detector
+        if self._detector is None:
+            from affordkb.perception.detectors.sim import SegmentationNoise, SimDetector
 
-        target = object_geometry(self.env, obj)
-        # The hand opens fully before it closes on the object (as Skills.pick does): check that motion.
-        checker = CollisionChecker.from_geometries(scene_geometries(self.env), self.env.layout.table_top,
-                                                   preshape=False)
-        return self.planner.plan(self.scene, task, target, checker, method, veto=veto), target, checker
+            self._detector = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed)
+        return self._detector
+
+    def scene_geometry(self) -> tuple[dict[str, ObjectGeometry], float]:
+        """Every object's geometry and the table's height, as the run's perception mode has them: perceived
+        (see :class:`~affordkb.perceived_scene.PerceivedScene`), or the simulator's models at their true poses."""
+        if self.perception == "oracle":
+            from affordkb.sim.poses import scene_geometries
+
+            return scene_geometries(self.env), self.env.layout.table_top
+        return super().scene_geometry()
+
+    def support(self):
+        """The perceived table, or where no table is in view (a camera inside a cabinet's front), the workcell's
+        calibrated table height: the layout's, a fixed fact of the cell like the robot's base, not state."""
+        from affordkb.perception.completion import SupportPlane
+
+        seen = super().support()
+        return seen if seen is not None else SupportPlane(z=float(self.layout.table_top))
+
+    def self_margin(self) -> float:
+        """None for the simulator's exact models (oracle); the perceived hull's error otherwise."""
+        return 0.0 if self.perception == "oracle" else super().self_margin()
+
+    def min_part_samples(self) -> int:
+        """By area alone on the simulator's whole models (oracle); a floor per part on perceived ones."""
+        return 0 if self.perception == "oracle" else super().min_part_samples()
 
     # -- execution: the executive (affordkb.execution) on this scene ------------------------------------
     def executive(self) -> Executive:
         """An executive on this scene, holding its live Skills and monitors. Made per call: one kept here
         would hold the pipeline's methods, tying the pipeline and its environment into a reference cycle
         that only the garbage collector frees (an environment's GL context is better freed when it goes)."""
+        table_top = self.layout.table_top if self.perception == "oracle" else self.support().z
         ex = Executive(self.env, reset=self.reset, perceive=self.perceive, plan=self.plan, monitor=self.monitor,
-                       table_top=self.layout.table_top)
+                       table_top=table_top)
         ex.skills, ex.monitors = self.skills, self.monitors
         return ex
 
@@ -154,27 +184,30 @@ class Pipeline:
             from affordkb.pose.meshes import export_meshes
             from affordkb.pose.reference import MeshRegistry
             from affordkb.pose.source import TrackedPoses
-            from affordkb.sim.camera import Cameras
 
             if self.env is None:
                 self.reset()
-            if self.cameras is None:
-                self.cameras = Cameras(self.env, width=self.size, height=self.size)
             if self._meshes is None:
                 self._meshes = tempfile.TemporaryDirectory(prefix="affordkb-meshes-")
                 export_meshes(self.layout.models, self._meshes.name)
             registry = MeshRegistry(self.kb, [f"{self._meshes.name}/meshes.ttl"])
             cats = {m.name: AKB[m.category] for m in self.layout.models}
             refs = {n: registry.reference(n, cats[n]) for n in self.layout.names}
-            cameras, detector, data = self.cameras, self.builder.detector, self.env.sim.data
+            cameras, detector, data = self.camera_rig(), self.detector(), self.env.sim.data
 
             def look(t: float):
                 frame = frame_from_sim(cameras.render(self.camera), time=t)
                 return frame, detector.detect(frame)
 
+            first = None
+            if self.frame is not None and self.graph is not None:
+                from affordkb.perception.detectors.base import Detection
+
+                seen = [Detection(o.label, o.mask, o.confidence, o.name, o.box) for o in self.graph.objects]
+                first = (self.frame, seen)
             self.tracked = TrackedPoses.start(refs, look, lambda: float(data.time),
                                               symmetries={n: registry.symmetry(cats[n]) for n in refs},
-                                              on_estimate=self._write_estimate)
+                                              first=first, on_estimate=self._write_estimate)
         return self.tracked
 
     def _write_estimate(self, estimate) -> None:

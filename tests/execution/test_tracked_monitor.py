@@ -23,7 +23,8 @@ def tracked(engine):
     from affordkb.sim.builtin import builtin_scene
 
     layout, _target = builtin_scene("clutter", 0)
-    p = Pipeline("clutter_tracked", engine=engine, encoder="lexical", poses="tracker", layout=layout, target=OBJ)
+    p = Pipeline("clutter_tracked", engine=engine, encoder="lexical", perception="oracle", poses="tracker",
+                 layout=layout, target=OBJ)
     yield p
     p.env.close()
     p.store.drop(p.scene)

@@ -20,7 +20,7 @@ def pipelines(engine):
 
     def get(scene):
         if scene not in made:
-            p = Pipeline(scene, engine=engine, encoder="lexical")
+            p = Pipeline(scene, engine=engine, encoder="lexical", perception="oracle")  # the planner on true models
             p.reset()
             p.perceive()
             made[scene] = p

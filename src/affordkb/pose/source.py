@@ -9,6 +9,7 @@ Each new estimate can be handed to ``on_estimate`` (the pipeline writes it to th
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -40,11 +41,20 @@ class TrackedPoses:
 
     @classmethod
     def start(cls, references: dict[str, Reference | None], look: Look, clock: Callable[[], float],
-              symmetries: dict[str, str] | None = None, **kwargs) -> TrackedPoses:
-        """Trackers for the objects named in ``references`` (None: model-free), initialised on a first frame."""
+              symmetries: dict[str, str] | None = None,
+              first: tuple[RGBDFrame, list[Detection]] | None = None, **kwargs) -> TrackedPoses:
+        """Trackers for the objects named in ``references`` (None: model-free), initialised on a first frame:
+        ``first`` (a frame and its detections: the perception a plan was made on, so every object planned
+        around has a track), else one taken with ``look``."""
         trackers = {n: ObjectTracker(n, r, symmetry=(symmetries or {}).get(n, "none")) for n, r in references.items()}
         source = cls(trackers, look, clock, **kwargs)
-        source.update(force=True)
+        if first is None:
+            source.update(force=True)
+        else:
+            now = float(clock())
+            frame, detections = first
+            source._now = source._last_frame = now
+            source._observe(now, (dataclasses.replace(frame, time=now), detections))
         return source
 
     # -- PoseSource ----------------------------------------------------------------------------------
@@ -94,8 +104,8 @@ class TrackedPoses:
                 if pose is not None:
                     self._held[name] = pose
 
-    def _observe(self, now: float) -> None:
-        frame, detections = self.look(now)
+    def _observe(self, now: float, seen: tuple[RGBDFrame, list[Detection]] | None = None) -> None:
+        frame, detections = seen if seen is not None else self.look(now)
         self.frames += 1
         seen = {d.name: d for d in detections if d.name in self.trackers}
         for name, tracker in self.trackers.items():

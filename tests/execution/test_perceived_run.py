@@ -1,0 +1,90 @@
+"""A perceived run reads nothing of the simulator's state outside the judge and the experimenter.
+
+The environment of a ``Pipeline(perception="perceived")`` refuses every read of its object state, contacts and
+fixture joints (:mod:`affordkb.sim.oracle`) unless the read happens outside the decisions (the judge measuring an
+outcome, a disturbance moving an object). So a perceived pick that plans, executes under the monitor, replans after
+a push and lifts is, by running at all, the proof that perception, the pose tracker and the gripper's feel made
+every decision.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
+
+OBJ = "mug0"
+
+
+@pytest.fixture(scope="module")
+def perceived(engine):
+    from affordkb.pipeline import Pipeline
+    from affordkb.sim.builtin import builtin_scene
+
+    layout, _target = builtin_scene("clutter", 0)
+    p = Pipeline("clutter_perceived", engine=engine, encoder="lexical", layout=layout, target=OBJ)
+    assert p.perception == "perceived" and p.poses == "tracker"  # the default
+    yield p
+    p.env.close()
+    p.store.drop(p.scene)
+
+
+def test_the_environment_refuses_state_reads_in_a_perceived_run(perceived):
+    from affordkb.sim import measure
+    from affordkb.sim.oracle import OracleRead, outside
+
+    p = perceived
+    p.reset()
+    with pytest.raises(OracleRead, match="env.object_pose_matrix"):
+        p.env.object_pose_matrix(OBJ)
+    with pytest.raises(OracleRead, match="contact"):
+        measure.grasp_held(p.env, OBJ)
+    with outside("the judge"):
+        assert p.env.object_pose_matrix(OBJ).shape == (4, 4)
+    # The robot's own senses stay readable: the clock, the hand's pose, the fingers.
+    from affordkb.sim.gripper import finger_force, finger_width
+    from affordkb.sim.skills import Skills
+
+    sk = Skills(p.env)
+    assert sk.feel and sk.current_pose().pos.shape == (3,)
+    assert finger_width(p.env) > 0.05 and finger_force(p.env) >= 0.0
+
+
+def test_a_perceived_pick_plans_on_what_the_camera_saw_and_holds_the_mug(perceived):
+    from affordkb.pose.source import TrackedPoses
+    from affordkb.sim import measure
+    from affordkb.sim.oracle import outside
+    from affordkb.sim.poses import object_geometry
+
+    p = perceived
+    p.reset()
+    graph = p.perceive(target=OBJ)
+    assert graph.support is not None
+    plan, target, _checker = p.plan("pick_and_place", OBJ, "full")
+    assert plan.ranked, plan.reasons
+    with outside("the judge"):
+        truth = object_geometry(p.env, OBJ)
+    # The planner's geometry is the perceived one: near the truth, not it.
+    assert not np.allclose(target.com, truth.com)
+    assert np.linalg.norm(target.com - truth.com) < 0.03
+    r = p.execute(plan)
+    assert r.success, r.log
+    assert isinstance(p.monitors[0].poses, TrackedPoses)
+    with outside("the judge"):
+        assert measure.grasp_held(p.env, OBJ)
+
+
+def test_a_perceived_pick_replans_when_a_neighbour_is_shoved_into_its_path(perceived):
+    from affordkb.execution.disturbances import push_into_path
+
+    p = perceived
+    p.reset()
+    p.perceive(target=OBJ)
+    plan, _t, _c = p.plan("pick_and_place", OBJ, "full")
+    push = push_into_path(p.env, OBJ, plan.best.pose, at_step=10, standoff=p.env.params.control.pregrasp_standoff)
+    assert push is not None
+    r = p.execute(plan, disturbances=[push])
+    assert push.fired_at == 10
+    assert r.triggers and r.triggers[0].neighbour == push.neighbour, r.log
+    assert r.replans >= 1, r.log
