@@ -21,6 +21,9 @@ class CLIError(Exception):
 
 
 USER_ERROR, INTERNAL_ERROR = 2, 3  # exit statuses: the user can fix the first; the second is our bug
+PERCEPTION_HELP = ("perceived (default): noisy depth and masks, plans on the perceived geometry, poses from the "
+                   "tracker, 'held' from the gripper; the simulator's state is never read. oracle: all from the "
+                   "simulator, for ablations")
 
 
 # ---------------------------------------------------------------------- helpers
@@ -214,7 +217,7 @@ def cmd_demo(args) -> int:
         from affordkb.demo import run_demo
 
         return run_demo(args.instruction, scene=args.scene, seed=args.seed, out_dir=args.out,
-                        execute=not args.no_execute, encoder=args.encoder)
+                        execute=not args.no_execute, encoder=args.encoder, perception=args.perception)
     return kb_demo()
 
 
@@ -266,7 +269,7 @@ def cmd_scene(args) -> int:
     rows = []
     for name in names:
         p = Pipeline(name, seed=args.seed, engine=engine, store=store, camera=args.camera, size=args.size,
-                     builder=builder)
+                     builder=builder, perception=args.perception)
         layout = p.layout
         print(f"scene {name}: settling {len(layout.models)} objects and rendering {args.camera} ...", flush=True)
         p.reset()
@@ -302,20 +305,23 @@ def cmd_scene(args) -> int:
 def cmd_plan(args) -> int:
     import numpy as np
 
-    from affordkb.pipeline import Pipeline
-    from affordkb.sim.builtin import SCENES
+    if args.frame:
+        p, obj = _perceive_frame_file(args)
+    else:
+        from affordkb.pipeline import Pipeline
+        from affordkb.sim.builtin import SCENES
 
-    if args.scene not in SCENES:
-        raise CLIError(f"no built-in scene {args.scene!r}; scenes: {', '.join(SCENES)}")
-    p = Pipeline(args.scene, seed=args.seed, encoder=args.encoder)
-    obj = args.object or p.target
-    print(f"scene {args.scene} (seed {args.seed}): settling, rendering, perceiving ...", flush=True)
-    p.reset()
-    graph = p.perceive()
-    names = sorted(o.name for o in graph.objects)
-    if obj not in names:
-        raise CLIError(f"no perceived object {obj!r} in scene {args.scene}; perceived: {', '.join(names)}")
-    p.perceive(target=obj)
+        if args.scene not in SCENES:
+            raise CLIError(f"no built-in scene {args.scene!r}; scenes: {', '.join(SCENES)}")
+        p = Pipeline(args.scene, seed=args.seed, encoder=args.encoder, perception=args.perception)
+        obj = args.object or p.target
+        print(f"scene {args.scene} (seed {args.seed}): settling, rendering, perceiving ...", flush=True)
+        p.reset()
+        graph = p.perceive()
+        names = sorted(o.name for o in graph.objects)
+        if obj not in names:
+            raise CLIError(f"no perceived object {obj!r} in scene {args.scene}; perceived: {', '.join(names)}")
+        p.perceive(target=obj)
     try:
         plan, target, _checker = p.plan(args.task, obj, args.method)
     except ValueError as e:  # an unknown task or method, named with the known ones
@@ -339,6 +345,46 @@ def cmd_plan(args) -> int:
 
         print(f"wrote {draw_grasps(plan, target, args.show, top=args.top)}")
     return 0 if plan.ranked else 1
+
+
+def _perceive_frame_file(args):
+    """`plan --frame FILE.npz`: the frame perceived into an in-memory store, no simulator; (scene, object)."""
+    import zipfile
+
+    from affordkb.perceived_scene import PerceivedScene
+    from affordkb.perception.detectors.base import BackendUnavailable, make_detector
+    from affordkb.perception.frame import FrameError, RGBDFrame
+
+    if args.perception == "oracle":
+        raise CLIError("--perception oracle needs a simulator to ask; a frame (--frame) has none")
+    if not args.object:
+        raise CLIError("--frame needs --object: the object to grasp (e.g. mug0)")
+    try:
+        frame = RGBDFrame.load(args.frame)
+        frame.validate()
+    except FileNotFoundError:
+        raise CLIError(f"--frame {args.frame}: no such file") from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:  # FrameError is a ValueError
+        raise CLIError(f"--frame {args.frame}: not a frame (the .npz RGBDFrame.save writes): {e}") from None
+    detector = None  # the default reads the frame's segmentation
+    if frame.instance_ids is None:
+        try:
+            detector = make_detector("owlv2", fallback=None)
+        except BackendUnavailable as e:
+            raise CLIError(f"--frame {args.frame} has no segmentation (instance_ids) and the owlv2 detector that "
+                           f"finds objects without it is unavailable: {e}") from None
+    p = PerceivedScene("frame", encoder=args.encoder)  # an in-memory store of its own
+    print(f"frame {args.frame} ({frame.shape[1]} x {frame.shape[0]}, camera {frame.camera or '?'}): perceiving ...",
+          flush=True)
+    try:
+        graph = p.perceive_frame(frame, detector=detector)
+        names = sorted(o.name for o in graph.objects)
+        if args.object not in names:
+            raise CLIError(f"no perceived object {args.object!r} in {args.frame}; perceived: {', '.join(names)}")
+        p.perceive_frame(frame, target=args.object, detector=detector)  # the risk edges from the object
+    except FrameError as e:
+        raise CLIError(f"--frame {args.frame}: {e}") from None
+    return p, args.object
 
 
 SERVE_NOTES = """
@@ -389,6 +435,8 @@ BENCHMARKS = {
     "sim": ("sim_speed", "skills layer against robosuite's env.step; MuJoCo steps and render rates"),
     "tasks": ("task_runs", "episodes per minute and where an episode's time goes (KB, physics, render...)"),
     "http": ("http_service", "latency and throughput of /query and /plan at 1, 8, 32 clients; memory"),
+    "pose": ("pose", "ms per frame per object: estimation from scratch, a tracking update, the filter's predict"),
+    "com": ("com_error", "the perceived centre of mass against the simulator's, per category (mm)"),
 }
 
 
@@ -461,6 +509,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--encoder", default="auto", choices=["auto", "sentence", "lexical"], help="grounding encoder")
     sp.add_argument("--kb-only", action="store_true",
                     help="only the knowledge base: sample grasp questions on examples/kitchen.ttl")
+    sp.add_argument("--perception", default="perceived", choices=["perceived", "oracle"],
+                    help=PERCEPTION_HELP)
 
     sp = add("load", "validate RDF files against the shapes, load them and print a summary", cmd_load,
              "affordkb load examples/kitchen.ttl --store ~/.affordkb/store")
@@ -502,10 +552,15 @@ def build_parser() -> argparse.ArgumentParser:
                     help="grounding encoder (default auto: the sentence model when installed)")
     sp.add_argument("--show", metavar="PNG", help="write a picture: boxes, labels, relations, risk, and the graph")
     sp.add_argument("--ttl", metavar="FILE", help="write the scene graph as Turtle")
+    sp.add_argument("--perception", default="perceived", choices=["perceived", "oracle"],
+                    help=PERCEPTION_HELP)
 
-    sp = add("plan", "plan a grasp for a task in a built-in scene and print the plan and why", cmd_plan,
-             "affordkb plan --scene clutter --task pouring --object mug0 --method full --show grasps.png")
+    sp = add("plan", "plan a grasp for a task in a built-in scene, or in a camera frame, and print the plan and why",
+             cmd_plan, "affordkb plan --scene clutter --task pouring --object mug0 --method full --show grasps.png\n"
+             "  affordkb plan --frame frame.npz --task pouring --object mug0 --json")
     sp.add_argument("--scene", default="clutter", help="built-in scene (default clutter)")
+    sp.add_argument("--frame", metavar="NPZ", help="plan in this RGB-D frame instead (the .npz RGBDFrame.save "
+                    "writes, e.g. from a real camera): no simulator; --scene and --seed are not used")
     sp.add_argument("--task", required=True, help="pouring, cutting, pick_and_place, use_tool, handover ...")
     sp.add_argument("--object", help="object to grasp (default: the scene's target)")
     sp.add_argument("--method", default="full", choices=["full", "geometry", "collision", "com"],
@@ -518,6 +573,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--graspnet", metavar="NPY", help="save the ranked grasps as graspnetAPI rows (N x 17)")
     sp.add_argument("--show", metavar="PNG", help="draw the top grasps on the object")
     sp.add_argument("--encoder", default="auto", choices=["auto", "sentence", "lexical"], help="grounding encoder")
+    sp.add_argument("--perception", default="perceived", choices=["perceived", "oracle"],
+                    help=PERCEPTION_HELP)
 
     sp = add("serve", "serve grasp plans and sandboxed knowledge queries over HTTP (OpenAPI at /docs)", cmd_serve,
              "affordkb serve --port 8000 --store scenes.db --token s3cret\n"

@@ -12,7 +12,7 @@ from affordkb.api.body_limit import BodyLimit
 from affordkb.api.hosts import HostAllowList
 from affordkb.api.kb_problems import kb_problem
 from affordkb.api.models import BuiltinIn, SceneGraphIn
-from affordkb.api.routers import health, plans, queries, risk, scenes
+from affordkb.api.routers import frames, health, plans, queries, risk, scenes
 from affordkb.api.service import Service
 from affordkb.api.settings import Settings
 from affordkb.kb.engine import PrologEngine
@@ -45,9 +45,11 @@ def create_app(settings: Settings | None = None, engine: PrologEngine | None = N
         # a limit ...): still the client's problem, named as well as the error can.
         return problems.problem_response(kb_problem(exc, "request"), request.url.path)
 
-    for r in (health.router, scenes.router, queries.router, plans.router, risk.router):
+    for r in (health.router, scenes.router, frames.router, queries.router, plans.router, risk.router):
         app.include_router(r)
-    app.add_middleware(BodyLimit, max_bytes=settings.limits.max_body_bytes)
+    limits = settings.limits
+    app.add_middleware(BodyLimit, max_bytes=limits.max_body_bytes,
+                       max_frame_bytes=max(limits.max_frame_body_bytes, limits.max_body_bytes))
     if settings.allowed_hosts is not None:  # added last: the outermost check, before a body is read
         app.add_middleware(HostAllowList, allowed=settings.allowed_hosts)
     app.openapi = lambda: _openapi(app)

@@ -68,6 +68,27 @@ class SceneCreated(BaseModel):
     plannable: bool = Field(description="whether POST /scenes/{id}/plan can plan here (the scene has geometry)")
 
 
+class PerceivedObjectOut(BaseModel):
+    name: str = Field(description="the object's local name, e.g. mug0")
+    category: str = Field(description="its class in the ontology, e.g. Mug")
+    confidence: float
+    parts: list[str] = Field(description="its perceived parts' local names, e.g. mug0_handle")
+
+
+class FrameOut(BaseModel):
+    """What a camera frame made of the scene."""
+
+    id: str
+    created: bool = Field(description="whether the frame created the scene (201) or updated it (200)")
+    objects: list[PerceivedObjectOut]
+    table: bool = Field(description="whether a table (the plane the objects stand on) was found: plans need it")
+    skipped: list[str] = Field(description="detections whose label grounded onto no category, left out")
+    added: int = Field(description="triples the frame's scene graph added to the scene")
+    removed: int = Field(description="triples it removed")
+    triples: int = Field(description="triples the scene holds now")
+    plannable: bool = True
+
+
 class SceneInfo(BaseModel):
     id: str
     triples: int
@@ -110,6 +131,9 @@ class PlanIn(Strict):
     instruction: str | None = Field(None, min_length=1, max_length=_LIMITS.max_instruction_chars,
                                     description='instead of task and object: "pour with the mug"')
     method: Literal["full", "geometry", "collision", "com"] = "full"
+    perception: Literal["perceived", "oracle"] = Field(
+        "perceived", description="perceived: plan on what the camera sees (noisy depth and masks, completed "
+        "observed points); oracle: on the simulator's models, an ablation")
 
 
 class RiskEdgeOut(BaseModel):

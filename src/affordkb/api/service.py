@@ -1,5 +1,5 @@
-"""What the routers share: the store, the engine, and the simulated scenes that plans need (and how they are
-simulated, or simulated again after a restart)."""
+"""What the routers share: the store, the engine, and the scenes that plans need: simulated ones (and how they
+are simulated, or simulated again after a restart) and ones made from camera frames (api.frame_scenes)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from affordkb.api.frame_scenes import FrameScenes
 from affordkb.api.problems import Problem
 from affordkb.api.settings import Settings
 from affordkb.kb.engine import PrologEngine, shared_engine
@@ -70,7 +71,8 @@ class SceneLocks:
 
 
 class Service:
-    """The store (in memory or on disk) mirrored into the one Prolog engine, and the scenes' simulators."""
+    """The store (in memory or on disk) mirrored into the one Prolog engine, the scenes' simulators, and the
+    perception of the scenes made from camera frames."""
 
     def __init__(self, settings: Settings, engine: PrologEngine | None = None) -> None:
         self.settings = settings
@@ -78,6 +80,8 @@ class Service:
         self.engine = engine or shared_engine()
         self.store = Store(directory=settings.store, engine=self.engine)
         self.sims: dict[str, SimScene] = {}
+        self.frames = FrameScenes(self.store, self.engine, self.limits, settings.store)
+        self.frames.recover()  # before the ids are read: a frame write a crash interrupted is finished or undone
         # The scene ids, kept here as well: this service is the store's only writer, and the check for a scene
         # must not wait for the store's lock on the event loop while a large write commits.
         self.ids: set[str] = set(self.store.scenes())
@@ -133,14 +137,24 @@ class Service:
             raise Problem(404, "scene-not-found", "No such scene",
                           f"there is no scene {scene!r}; POST /scenes makes one", scene=scene)
 
+    def simulated(self, scene: str) -> bool:
+        """Whether the scene was made from a built-in simulated scene (or is being made from one)."""
+        return scene in self.sims or scene in self.recorded or scene in self._pending
+
+    def plannable(self, scene: str) -> bool:
+        """Whether the scene has the geometry a plan needs: simulated, or perceived from a camera frame."""
+        return scene in self.sims or scene in self.recorded or scene in self.frames
+
     def require_plannable(self, scene: str) -> None:
-        """404 as require(), then 409 unless the scene was made from a built-in simulated scene (its geometry)."""
+        """404 as require(), then 409 unless the scene has geometry: made from a built-in simulated scene, or
+        from camera frames."""
         self.require(scene)
-        if scene not in self.sims and scene not in self.recorded:
+        if not self.plannable(scene):
             raise Problem(409, "geometry-needed", "The scene has no geometry",
-                          f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Create the scene "
-                          'from a built-in simulated scene (POST /scenes {"builtin": "clutter", "seed": 0}) to plan '
-                          "in it.", scene=scene)
+                          f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Send it a camera "
+                          "frame (POST /scenes/{id}/frames, an RGB-D .npz), or create the scene from a built-in "
+                          'simulated scene (POST /scenes {"builtin": "clutter", "seed": 0}) to plan in it.',
+                          scene=scene)
 
     @contextmanager
     def locked(self, scene: str) -> Iterator[None]:

@@ -15,6 +15,10 @@ class Limits:
     """What one request may ask for; see limits.json for the values in force."""
 
     max_body_bytes: int
+    max_frame_body_bytes: int  # POST /scenes/{id}/frames: an npz of a frame (1280 x 1024 pixels is some 10 MB)
+    max_frame_pixels: int  # height x width of a frame's depth (and of its rgb and segmentation)
+    max_frame_names: int  # entries in a frame's instance_names and in its part_names
+    max_frame_name_chars: int  # characters of one such entry, and of the camera's name
     max_goal_chars: int
     max_name_chars: int
     max_instruction_chars: int

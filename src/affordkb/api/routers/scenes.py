@@ -52,8 +52,7 @@ def _invalid(e: PydanticError | ValueError) -> Problem:
 @router.get("", summary="The scenes the server holds")
 def list_scenes(s: ServiceDep) -> list[SceneInfo]:
     # The ids GET /scenes/{id} answers for: a built-in scene being simulated is in the store but not yet here.
-    return [SceneInfo(id=i, triples=s.store.size(i), plannable=i in s.sims or i in s.recorded)
-            for i in sorted(s.ids)]
+    return [SceneInfo(id=i, triples=s.store.size(i), plannable=s.plannable(i)) for i in sorted(s.ids)]
 
 
 @router.post("", status_code=201, summary="Create a scene",
@@ -115,7 +114,7 @@ def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response
                 raise kb_problem(e, "body") from None
         s.ids.add(scene)
     response.headers["Location"] = f"/scenes/{scene}"
-    return SceneCreated(id=scene, triples=s.store.size(scene), plannable=scene in s.sims)
+    return SceneCreated(id=scene, triples=s.store.size(scene), plannable=s.plannable(scene))
 
 
 @router.get("/{scene}", summary="A scene's triples, as Turtle, JSON-LD or N-Triples by Accept",
@@ -168,4 +167,5 @@ def delete_scene(s: ServiceDep, scene: SceneDep) -> Response:
             s.store.drop(scene)
             s.ids.discard(scene)
             s.record(scene, None)  # after the drop: a stale entry left by a crash is forgotten on restart
+            s.frames.drop(scene)  # likewise its last frame (a frame scene's)
     return Response(status_code=204)
