@@ -46,25 +46,29 @@ def test_a_method_planning_as_an_unknown_one_is_refused(tmp_path):
 
 @pytest.mark.skipif(not RECORDED, reason="no recorded trial rows in docs/results")
 @pytest.mark.parametrize("recorded", RECORDED, ids=lambda p: p.name)
-def test_recorded_runs_resume_and_report(recorded, tmp_path):
+def test_recorded_runs_report_and_are_never_mixed_into_a_new_run(recorded, tmp_path):
+    """The recorded rows predate the perception mode and contact settings in a trial's key: they were oracle runs
+    under contact settings nobody recorded. They still make a report, but a run started now takes none of them
+    as done, in either mode: it would mix two experiments in one table."""
     with gzip.open(recorded, "rt") as f:
         rows = [json.loads(line) for line in f if line.strip()]
     names = {r["method"] for r in rows}
     assert names <= set(METHODS), names - set(METHODS)
-    # The same command again plans the same trials, and finds every one of them done: nothing runs again.
     (tmp_path / runner.RESULTS).write_text("".join(json.dumps(r) + "\n" for r in rows))
     done = {runner.row_key(r) for r in runner.load_results(tmp_path)}
     first = rows[0]
     run_seed = next(s for s in range(1000) if runner.trial_seed(s, first["task"], first["trial"]) == first["seed"])
-    groups: dict[tuple, int] = {}
-    for r in rows:
-        key = (r["task"], r["method"], tuple(r.get("disturb", ())))
-        groups[key] = max(groups.get(key, 0), r["trial"] + 1)
-    for (task, method, disturb), n in groups.items():
-        trials = runner.plan_trials([task], resolve_methods([method]), n, run_seed, disturb)
-        assert all(t.key in done for t in trials), (task, method)
+    trials = runner.plan_trials([first["task"]], resolve_methods([first["method"]]), first["trial"] + 1, run_seed,
+                                tuple(first.get("disturb", ())), perception=("perceived", "oracle"))
+    assert trials and not any(t.key in done for t in trials)
+    # A row written now, with its mode and contact settings, is found again: the run resumes.
+    t = trials[-1]
+    row = dict(first, task=t.task, method=t.method, trial=t.trial, seed=t.seed, perception=t.perception,
+               contact=runner.contact_settings())
+    assert runner.row_key(row) == t.key
     text = report.markdown(rows)
     assert all(METHODS[m].title in text for m in names)
+    assert "perception: oracle" in text
 
 
 @pytest.mark.slow

@@ -30,19 +30,24 @@ def rows(out) -> list[dict]:
 
 
 def test_three_tasks_end_to_end(tmp_path):
-    p = affordkb(*THREE, "--trials", "1", "--method", "full", "--workers", "1", "--out", str(tmp_path), "--quiet")
-    out, err = p.communicate(timeout=900)
+    p = affordkb(*THREE, "--trials", "1", "--method", "full", "--perception", "perceived,oracle", "--workers", "1",
+                 "--out", str(tmp_path), "--quiet")
+    out, err = p.communicate(timeout=1200)
     assert p.returncode == 0, err[-3000:]
-    got = {r["task"]: r for r in rows(tmp_path)}
-    assert set(got) == set(THREE)
+    got = {(r["task"], r["perception"]): r for r in rows(tmp_path)}
+    assert set(got) == {(t, m) for t in THREE for m in ("perceived", "oracle")}
     assert not any(r.get("error") for r in got.values()), [r["reason"] for r in got.values()]
-    # The reasoning the tasks are about: the knife and the hammer are held by their handles.
+    # The reasoning the tasks are about: the knife and the hammer are held by their handles. On the simulator's
+    # models the pick succeeds; on perceived ones it may fail (a trial, not a law), but never by the blade or head.
     for task in ("cut_avoid_blade_grasp", "use_tool_functional_grasp"):
-        assert got[task]["pick"] and got[task]["parts"] == ["handle"], got[task]["log"]
-    for r in got.values():
-        assert r["steps"] > 0 and r["seconds"] > 0 and set(r["goal"]) and r["seed"] >= 0
+        assert got[task, "oracle"]["pick"] and got[task, "oracle"]["parts"] == ["handle"], got[task, "oracle"]["log"]
+        assert set(got[task, "perceived"]["parts"]) <= {"handle", None}, got[task, "perceived"]["log"]
+    for (_task, mode), r in got.items():
+        assert r["seconds"] > 0 and set(r["goal"]) and r["seed"] >= 0 and r["contact"]
+        assert r["steps"] > 0 or mode == "perceived"  # a perceived plan may find no acceptable grasp to execute
     report = (tmp_path / "report.md").read_text()
     assert "Table IV" in report and "Cut (avoid blade grasp)" in report
+    assert "## Perception: perceived" in report and "## Perception: oracle" in report
     assert (tmp_path / "table4.png").stat().st_size > 1000
     assert "Table IV" in out  # the report is printed too
 

@@ -46,6 +46,10 @@ def add_parser(sub) -> None:
                     help="disturbances in every trial: "
                          + "; ".join(f"{d.name} ({d.description})" for d in DISTURBANCES.values())
                          + "; default none")
+    sp.add_argument("--perception", default="perceived", metavar="MODE[,MODE]",
+                    help="perceived (default: noisy sensing, perceived geometry, tracked poses, 'held' felt by the "
+                         "gripper; the simulator's state is never read outside the judge and the scripted placement) "
+                         "or oracle (the simulator's state, an ablation); both as a comma list")
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="worker processes (default: min(2, cores))")
     sp.add_argument("--seed", type=int, default=0, help="run seed: initial states derive from it (default 0)")
@@ -109,10 +113,15 @@ def _run(args) -> int:
         methods = resolve_methods(args.method or ["geometry,full"], args.ablate)
         disturb = tuple(d.strip() for d in args.disturb.split(",") if d.strip())
         _check_disturb(disturb)
-        trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb)
+        modes = [m.strip() for m in args.perception.split(",") if m.strip()]
+        unknown = [m for m in modes if m not in ("perceived", "oracle")]
+        if unknown or not modes:
+            raise ValueError(f"--perception takes perceived, oracle or both (comma list), not {args.perception!r}")
+        trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb, modes)
         recorded = {runner.row_key(r) for r in runner.load_results(out)}
         before = sum(t.key in recorded for t in trials)
-        print(f"affordkb run: {len(trials)} trials ({len(tasks)} tasks x {len(methods)} methods x {args.trials}), "
+        print(f"affordkb run: {len(trials)} trials ({len(tasks)} tasks x {len(methods)} methods x {args.trials}"
+              f"{f' x {len(modes)} perception modes' if len(modes) > 1 else ''}, perception {','.join(modes)}), "
               f"{before} already in {out / runner.RESULTS}, {args.workers} workers", file=sys.stderr)
         t0 = time.perf_counter()
         runner.run(trials, out, workers=args.workers, progress=not args.quiet)

@@ -11,9 +11,10 @@ import traceback
 from collections import Counter
 from dataclasses import dataclass, field
 
+from affordkb.sim.oracle import outside
 from affordkb.tasks.methods import METHODS, Method
 from affordkb.tasks.params import trial_params
-from affordkb.tasks.runner import Trial
+from affordkb.tasks.runner import Trial, contact_settings
 
 
 class WorkerContext:
@@ -82,7 +83,8 @@ def error_row(trial: Trial, e: BaseException) -> dict:
     """The row of a trial that raised: a failure that says what broke."""
     tb = traceback.format_exception_only(type(e), e)[-1].strip()
     return {"task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
-            "disturb": list(trial.disturb), "success": False, "pick": False, "place": False,
+            "disturb": list(trial.disturb), "perception": trial.perception, "contact": contact_settings(),
+            "success": False, "pick": False, "place": False,
             "collision": False, "stable": False, "grip_force": None, "replans": 0, "reason": f"error: {tb}",
             "error": tb, "seconds": 0.0}
 
@@ -102,13 +104,14 @@ def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
     ts = layout_from_spec(spec, trial.seed)
     scene = f"run-{trial.task}-{trial.trial}"
     pipe = Pipeline(scene, seed=trial.seed, engine=ctx.engine, store=ctx.store, layout=ts.layout, target=ts.target,
-                    builder=ctx.builder)
+                    builder=ctx.builder, perception=trial.perception)
     log = TrialLog()
     try:
         pipe.reset()
         watch = log.watch = measure.DisplacementMonitor(pipe.env, exclude=tuple(_moved_objects(spec, ts)))
         _episode(pipe, spec, ts, method, trial, log)
-        status = goal_atoms_status(pipe.env, spec, ts.names)
+        with outside("the judge: the goal"):
+            status = goal_atoms_status(pipe.env, spec, ts.names)
         displaced = watch.displaced()
         warnings = pipe.env.warnings()
     finally:
@@ -124,7 +127,8 @@ def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
                                     if not goal_ok else "grasped the wrong part"))
     return {
         "task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
-        "disturb": list(trial.disturb), "reasoning": task.reasoning,
+        "disturb": list(trial.disturb), "perception": trial.perception, "contact": contact_settings(),
+        "reasoning": task.reasoning,
         "success": success, "pick": bool(log.picks) and all(log.picks),
         "place": bool(log.places) and all(log.places) and goal_ok,
         "goal": status, "collision": bool(displaced),
@@ -207,7 +211,8 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     # Let go and back off unwatched: the pick's monitor still sits on the skills, with the KB as it was then.
     pipe.skills.callback = None
     pipe.skills.retreat()
-    placed = p.holds(pipe.env)
+    with outside("the judge: the placement"):
+        placed = p.holds(pipe.env)
     log.places.append(placed)
     if not out.ok:
         log.fail(f"placing {p.obj} failed: {out.reason.value}")
@@ -273,7 +278,8 @@ class _Rebased:
         stop = self.push(skills, skill)
         n = self.push.neighbour
         if before is None and self.push.fired_at is not None and self.watch is not None and n in self.watch.start:
-            self.watch.start[n] = skills.env.object_pose(n)[0].copy()
+            with outside("the judge: where the push left its object"):
+                self.watch.start[n] = skills.env.object_pose(n)[0].copy()
         return stop
 
     def rearm(self) -> None:
@@ -359,7 +365,9 @@ def _joint_kind(ts, host: str) -> str | None:
 
 
 def _opener(fixtures: list[str]):
-    """A prepare step that opens each fixture's door or drawer, then moves the hand clear."""
+    """A prepare step that opens each fixture's door or drawer, then moves the hand clear (scripted on the
+    simulator's state, in a perceived run too: the suite's fixture handling is not perceived)."""
+    @outside("scripted: opening a fixture")
     def prepare(skills):
         from affordkb.sim import measure
         from affordkb.sim.skills import Outcome, Reason
@@ -383,6 +391,7 @@ def _opener(fixtures: list[str]):
     return prepare
 
 
+@outside("scripted: setting a fixture's goal state")
 def _set_fixture(pipe, atom, ts, log: TrialLog) -> None:
     from affordkb.sim import measure
     from affordkb.sim.skills import Skills
@@ -402,7 +411,9 @@ def _set_fixture(pipe, atom, ts, log: TrialLog) -> None:
 
 
 def _placer(p: Placement):
-    """The carry action that puts the held object where the goal wants it."""
+    """The carry action that puts the held object where the goal wants it: scripted on the simulator's poses of the
+    host and of the object in the hand, in a perceived run too (the same for every method; see the README)."""
+    @outside("scripted: placing the held object")
     def action(skills):
         env = skills.env
         if p.host == "table":

@@ -29,8 +29,11 @@ def _conditions(rows: list[dict]) -> str:
     disturb = sorted({d for r in rows for d in r.get("disturb", [])})
     errors = sum(1 for r in rows if r.get("error"))
     hours = sum(r.get("seconds", 0.0) for r in rows) / 3600
-    return (f"{len(rows)} trials ({len(trials)} initial states), disturbances: {', '.join(disturb) or 'none'}, "
-            f"{errors} trials ended in an error, {hours:.2f} h of worker time.")
+    modes = sorted({r.get("perception", "oracle") for r in rows})
+    contact = sorted({r.get("contact", "") or "unrecorded" for r in rows})
+    return (f"{len(rows)} trials ({len(trials)} initial states), perception: {', '.join(modes)}, disturbances: "
+            f"{', '.join(disturb) or 'none'}, contact settings {', '.join(contact)}, {errors} trials ended in an "
+            f"error, {hours:.2f} h of worker time.")
 
 
 def table_iii(rows: list[dict], task: str = CLUTTER_TASK) -> str | None:
@@ -143,15 +146,26 @@ def per_task_table(rows: list[dict]) -> str:
 
 
 def markdown(rows: list[dict], command: str = "") -> str:
+    """The report; with rows of both perception modes, one section per mode (perceived first)."""
     parts = ["# affordkb task run", "", _conditions(rows)]
     if command:
         parts += ["", "Made by:", "", "```", command, "```"]
+    modes = sorted({r.get("perception", "oracle") for r in rows}, key=lambda m: m != "perceived")
+    if len(modes) == 1:
+        return "\n".join(parts + _tables(rows))
+    for mode in modes:
+        parts += ["", f"## Perception: {mode}", *_tables([r for r in rows if r.get("perception", "oracle") == mode])]
+    return "\n".join(parts)
+
+
+def _tables(rows: list[dict]) -> list[str]:
+    parts: list[str] = []
     for table in (table_iii(rows), table_iv(rows), ablation_table(rows)):
         if table:
             parts += ["", table]
-    parts += ["", "## Every method over every task", "", method_table(rows),
-              "", "## Per task and method", "", per_task_table(rows), ""]
-    return "\n".join(parts)
+    parts += ["", "### Every method over every task", "", method_table(rows),
+              "", "### Per task and method", "", per_task_table(rows), ""]
+    return parts
 
 
 def plots(rows: list[dict], out: Path) -> list[Path]:

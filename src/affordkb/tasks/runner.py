@@ -8,6 +8,7 @@ skips the trials already there, so an interrupted run resumes where it stopped.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 import os
@@ -17,6 +18,7 @@ from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 from affordkb.tasks.methods import Method
@@ -33,10 +35,11 @@ class Trial:
     trial: int
     seed: int                       # the initial state's seed (the same for every method)
     disturb: tuple[str, ...] = ()
+    perception: str = "perceived"   # "perceived" or "oracle" (affordkb.pipeline.Pipeline)
 
     @property
     def key(self) -> tuple:
-        return (self.task, self.method, self.trial, self.seed, self.disturb)
+        return (self.task, self.method, self.trial, self.seed, self.disturb, self.perception, contact_settings())
 
 
 def trial_seed(run_seed: int, task: str, trial: int) -> int:
@@ -45,16 +48,29 @@ def trial_seed(run_seed: int, task: str, trial: int) -> int:
 
 
 def plan_trials(tasks: Iterable[str], methods: Iterable[Method], trials: int, run_seed: int,
-                disturb: tuple[str, ...] = ()) -> list[Trial]:
-    """Every (trial, task, method), trial number first: a run stopped early still has as many trials of
-    every task and method, so its report compares like with like."""
-    methods, tasks = list(methods), list(tasks)
-    return [Trial(t, m.name, i, trial_seed(run_seed, t, i), tuple(disturb))
-            for i in range(trials) for t in tasks for m in methods]
+                disturb: tuple[str, ...] = (), perception: Iterable[str] = ("perceived",)) -> list[Trial]:
+    """Every (trial, task, method, perception mode), trial number first: a run stopped early still has as many
+    trials of every task, method and mode, so its report compares like with like."""
+    methods, tasks, modes = list(methods), list(tasks), list(perception)
+    return [Trial(t, m.name, i, trial_seed(run_seed, t, i), tuple(disturb), mode)
+            for i in range(trials) for t in tasks for m in methods for mode in modes]
+
+
+@lru_cache(maxsize=1)
+def contact_settings() -> str:
+    """The simulator's contact settings (sim/params.json "contact") as a short fingerprint: a row made under other
+    contact physics is another experiment, so it is part of a trial's key and provenance."""
+    from affordkb.params_file import read_json
+    from affordkb.sim.params import PARAMS_FILE
+
+    contact = {k: v for k, v in read_json(PARAMS_FILE)["contact"].items() if not k.startswith("_")}
+    return hashlib.sha256(json.dumps(contact, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def row_key(row: dict) -> tuple:
-    return (row["task"], row["method"], row["trial"], row["seed"], tuple(row.get("disturb", ())))
+    # Rows written before the perception mode and contact settings were recorded were oracle runs.
+    return (row["task"], row["method"], row["trial"], row["seed"], tuple(row.get("disturb", ())),
+            row.get("perception", "oracle"), row.get("contact", ""))
 
 
 def load_results(out: Path) -> list[dict]:
