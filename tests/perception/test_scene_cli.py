@@ -11,9 +11,11 @@ pytestmark = pytest.mark.slow
 def test_scene_show_and_ttl(tmp_path, cli_env):
     png, ttl = tmp_path / "mug.png", tmp_path / "mug.ttl"
     cli_env["MUJOCO_GL"] = cli_env.get("MUJOCO_GL", "egl")
+    # The relation on exact masks (oracle); the sim detector's mask noise can turn "on" into "beside" (the README's
+    # perceived-vs-oracle section says how often), which is what a perceived run is for, not this test.
     r = subprocess.run([sys.executable, "-m", "affordkb.cli", "scene", "mug-on-plate", "--encoder", "lexical",
-                        "--show", str(png), "--ttl", str(ttl)], capture_output=True, text=True, env=cli_env,
-                       timeout=300)
+                        "--perception", "oracle", "--show", str(png), "--ttl", str(ttl)], capture_output=True,
+                       text=True, env=cli_env, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "2 objects detected of 2" in r.stdout and "mug0 on plate0" in r.stdout
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000

@@ -162,7 +162,7 @@ def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
             rotationally symmetric, or it is a mug's or cup's body).
         centre: The axis' (x, y), when the caller fitted it on more points than this part's (a bottle's neck
             shares its body's axis); default: :func:`axis_centre` of these points.
-        drop: Extend the part down to the support (see :func:`completed_parts` for which parts are).
+        drop: Extend the part down to the support (every part but a handle: see :func:`completed_parts`).
 
     What this gets wrong: the hull is convex and solid, so a hollow mug or bowl is filled in (its centroid
     sits higher than the shell's, its volume and hence mass are too large); an overhang (a lid's rim, a
@@ -263,9 +263,9 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane, know: CategoryK
     out = {}
     for name, cls, pts in pieces:
         seen = seen_part(pts, support)
-        is_base = cls is None or know.is_a(cls, AKB.Body) or len(pieces) == 1
-        low = float(support.above(seen).min()) if len(seen) else 0.0
-        drop = is_base or low <= param("support_drop_gap")
+        # A handle is the overhang: taken down to the table it becomes a slab no gripper closes on (a mug's),
+        # and one lying on the table (a knife's) is its own few millimetres anyway. Every other part is.
+        drop = cls is None or not know.is_a(cls, AKB.Handle)
         out[name] = complete(seen, support, stands and round_part(know, obj.category, cls), centre, drop)
     return out
 

@@ -10,7 +10,6 @@ from scipy.spatial import ConvexHull, QhullError
 
 from affordkb.kb.knowledge import CategoryKnowledge
 from affordkb.kb.namespace import AKB
-from affordkb.kb.params import param
 from affordkb.perception.completion import SupportPlane, completed_parts, hull_mass
 from affordkb.perception.detectors.base import Detection
 from affordkb.perception.frame import FrameError, RGBDFrame
@@ -71,7 +70,7 @@ def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know
         raise FrameError(f"mask of {name} has shape {det.mask.shape}, the frame is {frame.shape}")
     if not det.mask.any():
         raise FrameError(f"mask of {name} is empty")
-    mask = trim_spill(det.mask, frame.depth)
+    mask = det.mask
     pts = frame.points(mask)
     if len(pts) < MIN_POINTS:
         raise FrameError(f"{name} has only {len(pts)} pixels with depth; need {MIN_POINTS}")
@@ -97,10 +96,12 @@ def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know
 
 
 def exclusive_parts(parts: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Part masks that share no pixel: a pixel two masks claim goes to the one it lies deeper inside.
+    """Masks that share no pixel: a pixel two masks claim goes to the one it lies deeper inside.
 
-    Part masks a few pixels too large overlap where the parts meet, and a mug's handle would take in a strip of
-    its body: its hull then reaches into the body, and every grasp on it meets the body.
+    Masks a few pixels too large (a learned segmenter's, the sim detector's noise) overlap where things meet: a
+    mug's handle would take in a strip of its body (its hull then reaches into the body, and every grasp on it
+    meets the body), a plate the foot of the mug standing on it (its top would rise to the mug's wall, and the
+    mug would not be on it). Masks that do not overlap are returned as they are.
     """
     from scipy.ndimage import distance_transform_edt
 
@@ -110,30 +111,6 @@ def exclusive_parts(parts: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     depth = np.stack([distance_transform_edt(parts[n]) for n in names])  # 0 outside each mask
     owner = depth.argmax(axis=0)
     return {n: parts[n] & (owner == i) for i, n in enumerate(names)}
-
-
-def trim_spill(mask: np.ndarray, depth: np.ndarray) -> np.ndarray:
-    """The mask without the pixels along its edge that lie on something else: those within mask_trim_px of the
-    edge whose depth differs from the nearest pixel deeper inside by more than mask_depth_jump.
-
-    A mask a few pixels too large (a learned segmenter's, or the sim detector's noise) takes in the edge of what
-    stands behind or in front of the object: a plate's mask, the bottom of the mug standing on it. Points there
-    would raise the plate's top to the mug's wall (the mug would not be on it) and pull its centre of mass.
-    Where the object touches what it spills onto (a mug's foot on the plate) the depth is continuous and the
-    spill stays: it is a few millimetres of the other object.
-    """
-    from scipy.ndimage import binary_erosion, distance_transform_edt
-
-    k = int(param("mask_trim_px"))
-    core = binary_erosion(mask, iterations=k) if k > 0 else mask
-    d = np.where(np.isfinite(depth), depth, 0.0)
-    core &= d > 0
-    if k <= 0 or not core.any():
-        return mask
-    _dist, (iy, ix) = distance_transform_edt(~core, return_indices=True)
-    edge = mask & ~core
-    jump = np.abs(d - d[iy, ix]) > param("mask_depth_jump")
-    return mask & ~(edge & jump)
 
 
 def mass_model(obj: PerceivedObject, density: float | None, support: SupportPlane | None = None,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections import Counter
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from affordkb.perception.detectors import Detector, make_detector
 from affordkb.perception.detectors.base import Detection
 from affordkb.perception.frame import FrameError, NotPerceived, RGBDFrame
 from affordkb.perception.grounding import Grounder
-from affordkb.perception.objects import PerceivedObject, perceive
+from affordkb.perception.objects import PerceivedObject, exclusive_parts, perceive
 from affordkb.perception.relations import Relation, relations
 from affordkb.perception.risk import RiskEdge, risk_edges
 
@@ -125,7 +126,7 @@ class SceneGraphBuilder:
                 FrameError) when ``held`` or ``target`` is not among the objects perceived.
         """
         frame.validate()
-        detections = (detector or self.detector).detect(frame, self.prompts)
+        detections = exclusive_masks((detector or self.detector).detect(frame, self.prompts))
         support = self.support(frame, detections)
         objects, skipped = [], []
         counts: Counter[str] = Counter()
@@ -240,3 +241,17 @@ def _close(a: Literal, b: Literal, tol: float) -> bool:
     except ValueError:
         return False
     return va.shape == vb.shape and float(np.max(np.abs(va - vb))) <= tol
+
+
+def exclusive_masks(detections: list[Detection]) -> list[Detection]:
+    """The detections with masks that share no pixel (see :func:`~affordkb.perception.objects.exclusive_parts`);
+    masks of the frame's shape only (a malformed one is perceive's to report, by name)."""
+    shaped = [i for i, d in enumerate(detections) if d.mask.ndim == 2 and d.mask.shape == detections[0].mask.shape]
+    if len(shaped) < 2:
+        return detections
+    masks = exclusive_parts({str(i): detections[i].mask for i in shaped})
+    out = list(detections)
+    for i in shaped:
+        if masks[str(i)].sum() != detections[i].mask.sum():
+            out[i] = dataclasses.replace(detections[i], mask=masks[str(i)], box=None)
+    return out
