@@ -193,7 +193,8 @@ def test_mug_body_is_mirrored_and_its_handle_is_not(know):
     assert b.volume == pytest.approx(np.pi * r ** 2 * h, rel=0.15)
     hv = geom.parts["handle"].vertices
     assert hv[:, 1].min() > r - 0.005  # all on the handle's side: not mirrored through the body's axis
-    assert hv[:, 2].min() == pytest.approx(TOP, abs=1e-3)  # but taken down to the table (an overhang filled in)
+    # nor taken down to the table: the handle is an overhang, and as a slab to the table no gripper closes on it
+    assert hv[:, 2].min() > TOP + 0.01
 
 
 def test_object_without_parts_is_keyed_by_its_name(know):

@@ -251,6 +251,7 @@ def test_scene_graph_builder_uses_owlv2_with_the_ontologys_labels(detector, kb):
     dets = detector.detect(frame, builder.prompts)
     graph = builder.build(frame)
     assert "mug" in builder.prompts and "wine bottle" in builder.prompts
-    assert len(graph.objects) == len(dets) > 0
+    # Each detection is an object, but one whose mask another's took over (overlapping masks are made exclusive)
+    assert 0 < len(graph.objects) <= len(dets)
     assert {o.label for o in graph.objects} <= set(builder.prompts)
     assert len({o.name for o in graph.objects}) == len(graph.objects)  # mug0, mug1 ... never twice

@@ -22,7 +22,7 @@ from affordkb.perception.detectors import Detector, make_detector
 from affordkb.perception.detectors.base import Detection
 from affordkb.perception.frame import FrameError, NotPerceived, RGBDFrame
 from affordkb.perception.grounding import Grounder
-from affordkb.perception.objects import PerceivedObject, exclusive_parts, perceive
+from affordkb.perception.objects import MIN_POINTS, PerceivedObject, exclusive_parts, perceive
 from affordkb.perception.relations import Relation, relations
 from affordkb.perception.risk import RiskEdge, risk_edges
 
@@ -254,4 +254,6 @@ def exclusive_masks(detections: list[Detection]) -> list[Detection]:
     for i in shaped:
         if masks[str(i)].sum() != detections[i].mask.sum():
             out[i] = dataclasses.replace(detections[i], mask=masks[str(i)], box=None)
-    return out
+    # A detection left with almost nothing (a box around another object's, as an open-vocabulary detector gives)
+    # was the other object: it goes, where an empty mask from the detector itself stays an error.
+    return [d for i, d in enumerate(out) if out[i] is detections[i] or d.mask.sum() >= MIN_POINTS]
