@@ -3,6 +3,9 @@ of one plan for an object in an 8-object scene (target: under 100 ms on one CPU 
 
 Run:  MUJOCO_GL=egl .venv/bin/python bench/grasp.py [--plans 10]
 
+The stage rates are on the simulator's models (oracle). The last lines time a whole ``Pipeline.plan`` (scene
+geometry, checker, plan) in perceived mode beside oracle mode on the same scene, in the same run, as a ratio.
+
 The plan's time is broken into its stages in the same run, so the share of each is a ratio that holds on
 a slower or busier machine: sampling, eq. 3, collision checks, and the Prolog choice among candidates.
 """
@@ -35,7 +38,7 @@ def main() -> None:
     ap.add_argument("--plans", type=int, default=10)
     args = ap.parse_args()
     print(f"command: MUJOCO_GL=egl .venv/bin/python bench/grasp.py --plans {args.plans}")
-    p = Pipeline("clutter", encoder="lexical")
+    p = Pipeline("clutter", encoder="lexical", perception="oracle")
     p.reset()
     p.perceive(target="mug0")
     target = object_geometry(p.env, "mug0")
@@ -67,6 +70,25 @@ def main() -> None:
         print(f"one full plan, {label}: median {med:.0f} ms, max {max(totals):.0f} ms over {args.plans} seeds "
               f"(target 100 ms: {med / 100:.1f}x); sampling+scoring+checks {share['sample_score_check']:.0%}, "
               f"Prolog choice {share['reason']:.0%}; acceptable grasps in the last plan: {len(plan.ranked)}")
+    perceived_vs_oracle(p, args.plans)
+
+
+def perceived_vs_oracle(p: Pipeline, n: int) -> None:
+    """Pipeline.plan for pouring with mug0, perceived and oracle in turn on one scene (what a run calls)."""
+    times: dict[str, list[float]] = {"perceived": [], "oracle": []}
+    ranked: dict[str, int] = {}
+    for mode in ("perceived", "oracle") * n:
+        p.use_perception(mode)
+        p.perceive(target="mug0")
+        t0 = time.perf_counter()
+        plan, _t, _c = p.plan("pouring", "mug0", "full")
+        times[mode].append((time.perf_counter() - t0) * 1e3)
+        ranked[mode] = len(plan.ranked)
+    med = {m: statistics.median(v) for m, v in times.items()}
+    for m in times:
+        print(f"Pipeline.plan, {m}: median {med[m]:.0f} ms, max {max(times[m]):.0f} ms over {n} plans "
+              f"(acceptable grasps in the last: {ranked[m]})")
+    print(f"perceived / oracle: {med['perceived'] / med['oracle']:.2f}x")
 
 
 if __name__ == "__main__":
