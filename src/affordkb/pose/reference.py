@@ -18,6 +18,7 @@ from rdflib import Graph, URIRef
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 from scipy.spatial.distance import pdist
 
+from affordkb import paths
 from affordkb.kb.knowledge import CategoryKnowledge
 from affordkb.kb.namespace import AKB
 from affordkb.pose.errors import PoseInputError
@@ -130,6 +131,8 @@ class MeshRegistry:
     def __init__(self, kb: Graph, files: list[str | Path] = ()) -> None:
         self.know = CategoryKnowledge(kb)
         self.meshes: dict[URIRef, Path] = {}
+        # Meshes stated in the knowledge itself (kb/*.ttl) are relative to kb/; then each file's, which win.
+        self._add(kb, paths.root() / "kb")
         for f in files:
             self.add_file(f)
 
@@ -140,9 +143,12 @@ class MeshRegistry:
             g.parse(path, format="turtle")
         except Exception as e:  # rdflib's parsers raise many types
             raise PoseInputError(f"cannot read mesh registry {path}: {e}") from None
+        self._add(g, path.parent)
+
+    def _add(self, g: Graph, base: Path) -> None:
         for s, o in g.subject_objects(AKB.referenceMesh):
             mesh = Path(str(o))
-            self.meshes[URIRef(s)] = mesh if mesh.is_absolute() else (path.parent / mesh).resolve()
+            self.meshes[URIRef(s)] = mesh if mesh.is_absolute() else (base / mesh).resolve()
 
     def mesh_for(self, instance: str, category: URIRef | None) -> Path | None:
         """The mesh of an instance (its name, `mug0`) or, failing that, of its category's lineage."""
