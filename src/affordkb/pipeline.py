@@ -49,6 +49,9 @@ class Pipeline(PerceivedScene):
         poses = poses or ("tracker" if perception == "perceived" else "oracle")
         if poses not in POSE_SOURCES:
             raise ValueError(f"unknown pose source {poses!r}; known: {', '.join(POSE_SOURCES)}")
+        if perception == "perceived" and poses == "oracle":
+            raise ValueError("a perceived run cannot take its poses from the simulator (poses='oracle'): the guard "
+                             "refuses the reads; use perception='oracle', or poses='tracker'")
         self.perception = perception
         from affordkb.sim.builtin import builtin_scene
 
@@ -67,6 +70,9 @@ class Pipeline(PerceivedScene):
         self._meshes = None  # the scene's object meshes, exported once (what a user registers as CAD files)
         self._estimates: dict[str, list] = {}  # the PoseEstimate triples written last, per object
         self._detector = None  # perceived runs: the sim detector with segmentation noise
+        self._streams: dict[tuple[str, int], object] = {}  # the tracker's own cameras and detector
+        self._episode = 0  # resets so far
+        self._graph_episode = -1  # the episode the last scene graph was perceived in
 
     def reset(self) -> None:
         """Build (or reset) the simulated scene to its fixed initial state and let it settle."""
@@ -80,6 +86,7 @@ class Pipeline(PerceivedScene):
             self.env.reset()
         self.env.settle()
         self.tracked = None  # a new episode: the tracks start again
+        self._episode += 1  # and the scene graph perceived before it is of the old one
 
     def perceive(self, target: str | None = None, time_s: float = 0.0, held: str | None = None) -> SceneGraph:
         """Render the camera, build the scene graph and write it (as a diff) into the scene's graph.
@@ -90,6 +97,7 @@ class Pipeline(PerceivedScene):
         if self.env is None:
             self.reset()
         frame = frame_from_sim(self.camera_rig().render(self.camera), time=time_s)
+        self._graph_episode = self._episode
         return self.perceive_frame(frame, target=target, held=held, detector=self.detector())
 
     def use_perception(self, mode: str) -> None:
@@ -100,29 +108,44 @@ class Pipeline(PerceivedScene):
             return
         self.perception, self.poses = mode, "tracker" if mode == "perceived" else "oracle"
         self.cameras, self._detector, self.tracked = None, None, None  # made again, with or without noise
+        self._streams = {}
         if self.env is not None:
             self.env.perceived_run = mode == "perceived"
 
-    def camera_rig(self):
-        """The environment's cameras (one offscreen renderer), made once; in a perceived run depth is noisy."""
-        if self.cameras is None:
-            from affordkb.sim.camera import Cameras
-            from affordkb.sim.depth_noise import DepthNoise
+    def camera_rig(self, stream: int = 0):
+        """The environment's cameras (one offscreen renderer), made once; in a perceived run depth is noisy, with
+        a noise stream of its own per user (0: perception, 1: the pose tracker)."""
+        from affordkb.sim.camera import Cameras
+        from affordkb.sim.depth_noise import DepthNoise
 
+        if stream == 0:
+            if self.cameras is None:
+                noise = DepthNoise.from_settings() if self.perception == "perceived" else None
+                self.cameras = Cameras(self.env, width=self.size, height=self.size, depth_noise=noise, seed=self.seed)
+            return self.cameras
+        key = ("cameras", stream)
+        if key not in self._streams:
             noise = DepthNoise.from_settings() if self.perception == "perceived" else None
-            self.cameras = Cameras(self.env, width=self.size, height=self.size, depth_noise=noise, seed=self.seed)
-        return self.cameras
+            self._streams[key] = Cameras(self.env, width=self.size, height=self.size, depth_noise=noise,
+                                         seed=self.seed * 1000 + stream)
+        return self._streams[key]
 
-    def detector(self):
+    def detector(self, stream: int = 0):
         """The scene graph's detector: the builder's, or in a perceived run the sim detector with segmentation
-        noise (seeded by the scene's seed, so that a trial sees the same masks whichever worker runs it)."""
+        noise (seeded by the scene's seed, so that a trial sees the same masks whichever worker runs it; a
+        stream of its own per user, as for the cameras)."""
         if self.perception != "perceived" or getattr(self.builder.detector, "name", "") != "sim":
             return self.builder.detector
-        if self._detector is None:
-            from affordkb.perception.detectors.sim import SegmentationNoise, SimDetector
+        from affordkb.perception.detectors.sim import SegmentationNoise, SimDetector
 
-            self._detector = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed)
-        return self._detector
+        if stream == 0:
+            if self._detector is None:
+                self._detector = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed)
+            return self._detector
+        key = ("detector", stream)
+        if key not in self._streams:
+            self._streams[key] = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed * 1000 + stream)
+        return self._streams[key]
 
     def scene_geometry(self) -> tuple[dict[str, ObjectGeometry], float]:
         """Every object's geometry and the table's height, as the run's perception mode has them: perceived
@@ -136,13 +159,18 @@ class Pipeline(PerceivedScene):
     def support(self):
         """The perceived table, or where no table is in view (a camera inside a cabinet's front), the workcell's
         calibrated table height: the layout's, a fixed fact of the cell like the robot's base, not state."""
+        import logging
+
         from affordkb.perception.completion import SupportPlane
 
         seen = super().support()
-        return seen if seen is not None else SupportPlane(z=float(self.layout.table_top))
+        if seen is not None:
+            return seen
+        logging.getLogger(__name__).info("no table in view: planning on the workcell's calibrated table height")
+        return SupportPlane(z=float(self.layout.table_top))
 
     def self_margin(self) -> float:
-        """None for the simulator's exact models (oracle); the perceived hull's error otherwise."""
+        """0 for the simulator's exact models (oracle); the perceived hull's error otherwise."""
         return 0.0 if self.perception == "oracle" else super().self_margin()
 
     def min_part_samples(self) -> int:
@@ -190,23 +218,31 @@ class Pipeline(PerceivedScene):
             if self._meshes is None:
                 self._meshes = tempfile.TemporaryDirectory(prefix="affordkb-meshes-")
                 export_meshes(self.layout.models, self._meshes.name)
+            from affordkb.perception.scene_graph import exclusive_masks
+
             registry = MeshRegistry(self.kb, [f"{self._meshes.name}/meshes.ttl"])
-            cats = {m.name: AKB[m.category] for m in self.layout.models}
-            refs = {n: registry.reference(n, cats[n]) for n in self.layout.names}
-            cameras, detector, data = self.camera_rig(), self.detector(), self.env.sim.data
+            # What is tracked is what perception saw, with the category it grounded (the last scene graph, when
+            # it is of this episode); each is registered to the mesh file of its instance or category.
+            fresh = self.graph is not None and self._graph_episode == self._episode
+            seen_objects = self.graph.objects if fresh else []
+            cats = {o.name: o.category for o in seen_objects} or {m.name: AKB[m.category] for m in self.layout.models}
+            refs = {n: registry.reference(n, c) if registry.mesh_for(n, c) else None for n, c in cats.items()}
+            # The tracker's own camera noise and detector noise: how often the monitor looks must not change
+            # what perception sees next (every method sees the same noise).
+            cameras = self.camera_rig(stream=1)
+            detector, data = self.detector(stream=1), self.env.sim.data
 
             def look(t: float):
                 frame = frame_from_sim(cameras.render(self.camera), time=t)
-                return frame, detector.detect(frame)
+                return frame, exclusive_masks(detector.detect(frame), frame.shape)
 
             first = None
-            if self.frame is not None and self.graph is not None:
+            if fresh and self.frame is not None:
                 from affordkb.perception.detectors.base import Detection
 
-                seen = [Detection(o.label, o.mask, o.confidence, o.name, o.box) for o in self.graph.objects]
-                first = (self.frame, seen)
+                first = (self.frame, [Detection(o.label, o.mask, o.confidence, o.name, o.box) for o in seen_objects])
             self.tracked = TrackedPoses.start(refs, look, lambda: float(data.time),
-                                              symmetries={n: registry.symmetry(cats[n]) for n in refs},
+                                              symmetries={n: registry.symmetry(c) for n, c in cats.items()},
                                               first=first, on_estimate=self._write_estimate)
         return self.tracked
 

@@ -78,10 +78,17 @@ def post_frame(client, sid: str, body: bytes, **headers):
 
 
 def plan_parts(client, sid: str) -> list[str]:
+    """A plan for pouring (the knowledge: the handle; whether a handle grasp passes the checks on a perceived
+    mug is the perceived-vs-oracle tables' question, not this path's) and one for pick-and-place, which must
+    find a grasp on the mug."""
     r = client.post(f"/scenes/{sid}/plan", json={"task": "pouring", "object": "mug0"})
     assert r.status_code == 200, r.text
     plan = r.json()
     assert plan["object"] == "mug0" and plan["grasp_parts"] == ["akb:mug0_handle"]
+    assert {g["part"] for g in plan["ranked"]} <= {"handle"}, plan["ranked"]
+    r = client.post(f"/scenes/{sid}/plan", json={"task": "pick_and_place", "object": "mug0"})
+    assert r.status_code == 200, r.text
+    plan = r.json()
     assert plan["ranked"], plan["rejected"]
     assert plan["ranked"][0]["part"] in ("handle", "body")  # the best grasp is on the mug
     return [g["part"] for g in plan["ranked"]]

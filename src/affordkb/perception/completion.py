@@ -46,6 +46,7 @@ if TYPE_CHECKING:
 RANSAC_SEED = 0
 # Fewer points than this give no usable hull (as perception.objects.MIN_POINTS).
 MIN_POINTS = 8
+MAX_CLUSTER_CELLS = 2e7  # a part's cube grid larger than this (150 m^3 of 7.5 mm cubes) is not clustered
 # A part whose completed points are flat (a sheet lying on the table) is given this thickness (m), so that it
 # has a hull; the old box model floors each side at the same 1 mm.
 MIN_THICKNESS = 1e-3
@@ -170,7 +171,7 @@ def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
     mirrored and the handle's hidden side stays missing; an object on a plate or in a basket is extended
     down to the table through its host. Points below the support (noise, a mirrored slant) are clipped to it.
     """
-    pts = np.asarray(points, dtype=float)
+    pts = np.array(points, dtype=float)  # a copy: the clip below must not write into the caller's array
     if round_body and len(pts) >= 3:
         c = axis_centre(pts) if centre is None else np.asarray(centre, dtype=float)
         mirrored = pts.copy()
@@ -218,6 +219,12 @@ def main_clusters(points: np.ndarray) -> np.ndarray:
     pts = np.asarray(points, dtype=float)
     if len(pts) < MIN_POINTS:
         return pts
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if len(pts) < MIN_POINTS:
+        return pts
+    span = np.ptp(pts, axis=0) / param("cluster_voxel") + 1
+    if float(np.prod(span)) > MAX_CLUSTER_CELLS:
+        return pts  # metres across: not one object's part (a hostile frame); no grid that size is allocated
     cell = np.floor((pts - pts.min(axis=0)) / param("cluster_voxel")).astype(int)
     grid = np.zeros(cell.max(axis=0) + 1, dtype=bool)
     grid[tuple(cell.T)] = True

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+MAX_DEPTH_M = 100.0  # no RGB-D camera sees farther; a larger depth is in the wrong unit (mm) or hostile
+
 
 class FrameError(ValueError):
     """A frame that cannot be perceived: the message names what is wrong with it."""
@@ -63,6 +65,10 @@ class RGBDFrame:
             raise FrameError(f"depth has {int(np.isnan(d).sum())} NaN pixels; mark missing depth with 0 or inf")
         if (d < 0).any():
             raise FrameError("depth has negative values")
+        far = np.isfinite(d) & (d > MAX_DEPTH_M)
+        if far.any():
+            raise FrameError(f"depth has {int(far.sum())} pixels beyond {MAX_DEPTH_M:g} m; is it in metres? (mark "
+                             "missing depth with 0 or inf)")
         if self.rgb is not None and tuple(self.rgb.shape) != (h, w, 3):
             raise FrameError(f"rgb has shape {tuple(self.rgb.shape)}, the depth is {h}x{w}: expected ({h}, {w}, 3)")
         for name in ("instance_ids", "part_ids"):
@@ -70,8 +76,9 @@ class RGBDFrame:
             if a is not None and tuple(a.shape) != (h, w):
                 raise FrameError(f"{name} has shape {tuple(a.shape)}, the depth is ({h}, {w})")
         k = np.asarray(self.intrinsics, dtype=float)
-        if k.shape != (3, 3) or not np.isfinite(k).all() or k[0, 0] <= 0 or k[1, 1] <= 0:
-            raise FrameError(f"intrinsics must be a 3x3 pinhole matrix with positive focal lengths, got {k.tolist()}")
+        if k.shape != (3, 3) or not np.isfinite(k).all() or k[0, 0] < 1 or k[1, 1] < 1:
+            raise FrameError(f"intrinsics must be a 3x3 pinhole matrix with focal lengths of 1 px or more, got "
+                             f"{k.tolist()}")
         e = np.asarray(self.extrinsics, dtype=float)
         if e.shape != (4, 4) or not np.isfinite(e).all():
             raise FrameError(f"extrinsics must be a finite 4x4 camera-to-world pose, got shape {e.shape}")

@@ -107,6 +107,11 @@ def exclusive_parts(parts: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
     if len(parts) < 2:
         return parts
+    claims = np.zeros(np.shape(next(iter(parts.values()))), dtype=np.uint16)
+    for m in parts.values():
+        claims += m
+    if claims.max(initial=0) <= 1:
+        return parts  # nothing contested: no distance transforms (a frame may hold a thousand masks)
     names = list(parts)
     depth = np.stack([distance_transform_edt(parts[n]) for n in names])  # 0 outside each mask
     owner = depth.argmax(axis=0)

@@ -126,7 +126,7 @@ class SceneGraphBuilder:
                 FrameError) when ``held`` or ``target`` is not among the objects perceived.
         """
         frame.validate()
-        detections = exclusive_masks((detector or self.detector).detect(frame, self.prompts))
+        detections = exclusive_masks((detector or self.detector).detect(frame, self.prompts), frame.shape)
         support = self.support(frame, detections)
         objects, skipped = [], []
         counts: Counter[str] = Counter()
@@ -243,10 +243,10 @@ def _close(a: Literal, b: Literal, tol: float) -> bool:
     return va.shape == vb.shape and float(np.max(np.abs(va - vb))) <= tol
 
 
-def exclusive_masks(detections: list[Detection]) -> list[Detection]:
+def exclusive_masks(detections: list[Detection], shape: tuple[int, int]) -> list[Detection]:
     """The detections with masks that share no pixel (see :func:`~affordkb.perception.objects.exclusive_parts`);
-    masks of the frame's shape only (a malformed one is perceive's to report, by name)."""
-    shaped = [i for i, d in enumerate(detections) if d.mask.ndim == 2 and d.mask.shape == detections[0].mask.shape]
+    masks of the frame's ``shape`` only (a malformed one is perceive's to report, by name)."""
+    shaped = [i for i, d in enumerate(detections) if d.mask.ndim == 2 and d.mask.shape == tuple(shape)]
     if len(shaped) < 2:
         return detections
     masks = exclusive_parts({str(i): detections[i].mask for i in shaped})

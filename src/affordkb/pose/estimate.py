@@ -210,13 +210,17 @@ class GeometricEstimator:
         n_src = n @ T_object_world[:3, :3]  # the normals in the observed points' frame
         jac = np.hstack([np.cross(n_src, src[ok]), -n_src])
         sigma2 = max(float(r @ r) / (int(ok.sum()) - 6), 1e-10)
-        info = jac.T @ jac / sigma2 + np.diag([1 / PRIOR_ROTATION_VAR] * 3 + [1 / PRIOR_TRANSLATION_VAR] * 3)
-        cov_delta = np.linalg.inv(info)
         J = np.zeros((6, 6))
         J[:3, :3] = -np.eye(3)
         J[3:, :3] = _skew(pose[:3, 3])
         J[3:, 3:] = -np.eye(3)
-        cov = J @ cov_delta @ J.T
+        # The data's information carried into our coordinates, then the prior added there: added in the right
+        # perturbation's, whose rotation is about the world origin, it would fix a can's free turn through the
+        # lever arm of its distance from that origin.
+        J_inv = np.linalg.inv(J)
+        info = J_inv.T @ (jac.T @ jac / sigma2) @ J_inv
+        info += np.diag([1 / PRIOR_ROTATION_VAR] * 3 + [1 / PRIOR_TRANSLATION_VAR] * 3)
+        cov = np.linalg.inv(info)
         return (cov + cov.T) / 2
 
 

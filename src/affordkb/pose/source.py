@@ -53,8 +53,18 @@ class TrackedPoses:
         else:
             now = float(clock())
             frame, detections = first
+            frame = dataclasses.replace(frame, time=now)
             source._now = source._last_frame = now
-            source._observe(now, (dataclasses.replace(frame, time=now), detections))
+            source._observe(now, (frame, detections))
+            # An object seen but not registered to its mesh (too few points, nothing fits) is tracked model-free
+            # from this view: the monitor must have a pose of everything the plan was made around.
+            for det in detections:
+                if det.name in trackers and det.name not in source._held:
+                    tracker = source.trackers[det.name] = ObjectTracker(det.name, None)
+                    obs = tracker.observe(frame, det.mask, det.box)
+                    source.statuses[det.name].append(f"model-free: {obs.status}")
+                    if tracker.pose is not None:
+                        source._held[det.name] = tracker.pose
         return source
 
     # -- PoseSource ----------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ disturbance), or a part of the harness that is scripted and says so (the placeme
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -19,12 +20,20 @@ class OracleRead(RuntimeError):
     """A perceived run's decision read the simulator's state; the message names the read."""
 
 
-_outside: list[str] = []  # why the reads now happening are not the robot's (innermost last)
+# Why the reads now happening on this thread are not the robot's (innermost last): per thread, since the HTTP
+# service runs each simulated scene on a thread of its own.
+_local = threading.local()
+
+
+def _outside() -> list[str]:
+    if not hasattr(_local, "why"):
+        _local.why = []
+    return _local.why
 
 
 def oracle_read(env, what: str) -> None:
     """Called by every read of the simulator's object state; raises OracleRead in a perceived run's decisions."""
-    if getattr(env, "perceived_run", False) and not _outside:
+    if getattr(env, "perceived_run", False) and not _outside():
         raise OracleRead(f"{what} reads the simulator's state in a perceived run (only the robot's own joint state, "
                          "gripper width and force, the clock and rendered frames may be read)")
 
@@ -43,8 +52,8 @@ def perceived(env) -> Iterator[None]:
 @contextmanager
 def outside(why: str) -> Iterator[None]:
     """Reads in the block are not the robot's decisions: ``why`` says whose they are (the judge, a disturbance)."""
-    _outside.append(why)
+    _outside().append(why)
     try:
         yield
     finally:
-        _outside.pop()
+        _outside().pop()

@@ -16,6 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from affordkb.sim import arm, measure
 from affordkb.sim.gripper import finger_force, finger_width
+from affordkb.sim.oracle import oracle_read, outside
 from affordkb.sim.params import ControlParams, SkillParams
 
 OPEN, CLOSE = -1.0, 1.0
@@ -355,8 +356,9 @@ class Skills:
         hand = self.current_pose()
         t_hand = np.eye(4)
         t_hand[:3, :3], t_hand[:3, 3] = hand.rot, hand.pos
-        rel = np.linalg.inv(t_hand) @ self.env.object_pose_matrix(obj)  # object in the hand frame
-        t_obj = self.env.object_pose_matrix(obj)
+        with outside("scripted placement: the held object in the hand"):
+            t_obj = self.env.object_pose_matrix(obj)
+        rel = np.linalg.inv(t_hand) @ t_obj  # object in the hand frame
         if yaw is not None:
             cur = np.arctan2(t_obj[1, 0], t_obj[0, 0])
             t_obj[:3, :3] = Rotation.from_euler("z", yaw - cur).as_matrix() @ t_obj[:3, :3]
@@ -379,6 +381,7 @@ class Skills:
         reg = model.region(region) if region else model.regions[0]
         return self.place_object(obj, self.free_spot(obj, host, reg), clearance=clearance)
 
+    @outside("scripted placement: a free spot in the host")
     def free_spot(self, obj: str, host: str, reg) -> np.ndarray:
         """Where in a host's region to set an object down: of a grid of spots where its footprint fits, the
         one farthest from what else stands over the region (a basket's handle arching over the middle,
@@ -395,6 +398,7 @@ class Skills:
         gx, gy = np.meshgrid(np.linspace(lo_fit[0], hi_fit[0], grid), np.linspace(lo_fit[1], hi_fit[1], grid))
         spots = np.column_stack([gx.ravel(), gy.ravel()])
         inv = np.linalg.inv(t)
+        oracle_read(env, "free_spot: the host's geoms")
         m, d = env.sim.model, env.sim.data
         others = [n for n in env.objects if n not in (obj, host) and env.objects[n].model.movable]
         points = [d.geom_xpos[m.geom_name2id(g)] for part in env.objects[host].model.parts if part.name != "body"
@@ -425,7 +429,8 @@ class Skills:
             raise ValueError(f"{host} ({model.category}) has no region to put things in")
         reg = model.region(region) if region else model.regions[0]
         c = self.p.place_clearance if clearance is None else clearance
-        t = self.env.body_pose_matrix(host, reg.body)
+        with outside("scripted placement: the host's region"):
+            t = self.env.body_pose_matrix(host, reg.body)
         centre = np.array([(reg.lo[0] + reg.hi[0]) / 2, (reg.lo[1] + reg.hi[1]) / 2, reg.lo[2]])
         # An open door stands out in front of the hinge side of the opening: go in on the other side.
         hinge = next((b for b in model.bodies if b.joint is not None and b.joint.kind == "hinge"), None)
@@ -516,6 +521,7 @@ class Skills:
         env = self.env
         obj = env.objects[fixture]
         gid = env.sim.model.geom_name2id(obj.part_geoms("handle")[0])
+        oracle_read(env, "the fixture handle's geom")
         centre = env.sim.data.geom_xpos[gid].copy()
         half_z = obj.model.part("handle").primitives[0].size[2]
         t_body = env.body_pose_matrix(fixture, body)

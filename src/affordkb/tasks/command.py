@@ -130,6 +130,7 @@ def _run(args) -> int:
         with open(out / "commands.txt", "a", encoding="utf-8") as f:  # what made the rows, for the report
             f.write(f"{command}  # {len(trials) - before} new trials in {took / 60:.1f} min\n")
         rows = runner.load_results(out)  # every run into OUT: the report covers them all
+    rows = runner.latest_rows(rows)
     history = (out / "commands.txt").read_text().splitlines() if (out / "commands.txt").exists() else []
     files = report.write_report(rows, out, "\n".join(history) or command)
     print(report.markdown(rows, command))

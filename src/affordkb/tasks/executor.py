@@ -411,9 +411,9 @@ def _set_fixture(pipe, atom, ts, log: TrialLog) -> None:
 
 
 def _placer(p: Placement):
-    """The carry action that puts the held object where the goal wants it: scripted on the simulator's poses of the
-    host and of the object in the hand, in a perceived run too (the same for every method; see the README)."""
-    @outside("scripted: placing the held object")
+    """The carry action that puts the held object where the goal wants it: its target is scripted on the simulator's
+    poses of the host and of the object in the hand, in a perceived run too (the same for every method; see the
+    README); the carry there runs under the guard, its monitor on the tracker's poses."""
     def action(skills):
         env = skills.env
         if p.host == "table":
@@ -429,6 +429,7 @@ def _placer(p: Placement):
     return action
 
 
+@outside("scripted placement: the top of the host")
 def _top_centre(env, host: str):
     """The point on top of a support where a placed object's bottom centre goes."""
     import numpy as np

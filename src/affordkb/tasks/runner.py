@@ -58,13 +58,30 @@ def plan_trials(tasks: Iterable[str], methods: Iterable[Method], trials: int, ru
 
 @lru_cache(maxsize=1)
 def contact_settings() -> str:
-    """The simulator's contact settings (sim/params.json "contact") as a short fingerprint: a row made under other
-    contact physics is another experiment, so it is part of a trial's key and provenance."""
+    """A short fingerprint of the settings a row's physics and sensing depend on: the simulator's contact
+    settings and the depth noise (sim/params.json "contact", "depth_noise") and the sim detector's noise
+    (perception/detectors/sim_noise.json). A row made under others is another experiment, so the fingerprint is
+    part of a trial's key and provenance (the row's "contact")."""
     from affordkb.params_file import read_json
+    from affordkb.perception.detectors.sim import NOISE_FILE
     from affordkb.sim.params import PARAMS_FILE
 
-    contact = {k: v for k, v in read_json(PARAMS_FILE)["contact"].items() if not k.startswith("_")}
-    return hashlib.sha256(json.dumps(contact, sort_keys=True).encode()).hexdigest()[:12]
+    def data(d: dict) -> dict:
+        return {k: v for k, v in d.items() if not k.startswith("_")}
+
+    sim = read_json(PARAMS_FILE)
+    settings = {"contact": data(sim["contact"]), "depth_noise": data(sim["depth_noise"]),
+                "segmentation_noise": data(read_json(NOISE_FILE))}
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def latest_rows(rows: list[dict]) -> list[dict]:
+    """One row per trial and perception mode, the last written: a trial run again under other settings (a new
+    contact fingerprint, or rows from before it was recorded) replaces the older row in a report."""
+    last: dict[tuple, dict] = {}
+    for r in rows:
+        last[row_key(r)[:-1]] = r
+    return list(last.values())
 
 
 def row_key(row: dict) -> tuple:
