@@ -10,6 +10,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scenery import look_at
 from scipy.spatial.transform import Rotation
 
 from affordkb.perception.frame import RGBDFrame
@@ -178,15 +179,6 @@ def test_a_box_off_the_image_is_an_error_of_cut_anchor_too():
 
 # -- AnchorSet -----------------------------------------------------------------------------------------------
 CENTRE = np.array([0.1, 0.2, 0.8])
-
-
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, eye
-    return T
 
 
 def seen_from(azimuth_deg: float, name: str = "mug0", centre: np.ndarray = CENTRE) -> Anchor:

@@ -16,6 +16,7 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
+from scenery import look_at, table
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
@@ -34,19 +35,7 @@ SIZE = 240
 K = np.array([[220.0, 0.0, SIZE / 2], [0.0, 220.0, SIZE / 2], [0.0, 0.0, 1.0]])
 SIGMA = 0.0015  # depth noise (m)
 PARAMS = pose_params().estimate
-TABLE = trimesh.creation.box(extents=(2.0, 2.0, 0.02))
-TABLE.apply_translation((0.0, 0.0, -0.01))  # its top is the world's z = 0
-
-
-def look_at(eye, target) -> np.ndarray:
-    """Camera-to-world pose of a camera at ``eye`` looking at ``target``, OpenCV axes (y down)."""
-    eye, target = np.asarray(eye, dtype=float), np.asarray(target, dtype=float)
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, eye
-    return T
+TABLE = table()  # its top is the world's z = 0
 
 
 CAMERA = look_at((0.45, -0.2, 0.35), (0.0, 0.0, 0.05))  # 0.6 m away, 35 degrees above the table

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from scenery import look_at, table
 from scipy.spatial.transform import Rotation
 
 from affordkb.perception.frame import RGBDFrame
@@ -25,18 +26,7 @@ YAW0 = np.radians(20.0)  # the handle turned 20 degrees from the camera's side: 
 T0 = np.array([0.0, -0.12, 0.05])  # the mug's centre at frame 0 (its bottom on the table, z = 0)
 VELOCITY = np.array([0.0, 0.05, 0.0])  # m/s: a slow push along y ...
 YAW_RATE = 0.2  # rad/s: ... turning it about the vertical
-TABLE = trimesh.creation.box(extents=(2.0, 2.0, 0.02))
-TABLE.apply_translation((0.0, 0.0, -0.01))
-
-
-def look_at(eye, target) -> np.ndarray:
-    eye, target = np.asarray(eye, dtype=float), np.asarray(target, dtype=float)
-    z = (target - eye) / np.linalg.norm(target - eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, eye
-    return T
+TABLE = table()
 
 
 CAMERA = look_at((0.6, 0.0, 0.4), (0.0, 0.0, 0.05))  # sees y from about -0.35 to 0.35 m at the mug
