@@ -243,19 +243,26 @@ class Pipeline(PerceivedScene):
                 first = (self.frame, [Detection(o.label, o.mask, o.confidence, o.name, o.box) for o in seen_objects])
             self.tracked = TrackedPoses.start(refs, look, lambda: float(data.time),
                                               symmetries={n: registry.symmetry(c) for n, c in cats.items()},
-                                              first=first, on_estimate=self._write_estimate)
+                                              first=first, on_estimates=self._write_estimates)
         return self.tracked
 
-    def _write_estimate(self, estimate) -> None:
-        """Replace the object's akb:PoseEstimate in the scene's graph (once the scene graph knows the object)."""
+    def _write_estimates(self, estimates) -> None:
+        """Replace each object's akb:PoseEstimate in the scene's graph, in one commit (objects the scene graph does
+        not know yet are left out: the shapes want an estimated object typed in the scene)."""
         from affordkb.pose.kb import estimate_triples
 
-        if self.graph is None or estimate.name not in {o.name for o in self.graph.objects}:
-            return  # the shapes want the estimated object typed in the scene: not yet perceived
-        new = estimate_triples(estimate)
-        old = [t for t in self._estimates.get(estimate.name, []) if t in self.writer.current]
-        self.writer.commit([t for t in new if t not in old], [t for t in old if t not in new], source="tracker")
-        self._estimates[estimate.name] = new
+        known = {o.name for o in self.graph.objects} if self.graph is not None else set()
+        add, remove = [], []
+        for estimate in estimates:
+            if estimate.name not in known:
+                continue
+            new = estimate_triples(estimate)
+            old = [t for t in self._estimates.get(estimate.name, []) if t in self.writer.current]
+            add += [t for t in new if t not in old]
+            remove += [t for t in old if t not in new]
+            self._estimates[estimate.name] = new
+        if add or remove:
+            self.writer.commit(add, remove, source="tracker")
 
     def execute(self, plan: GraspPlan, attempts: int = 5, callback=None, monitor: bool = True, prepare=None,
                 max_replans: int = 3, disturbances=()) -> Execution:

@@ -78,3 +78,24 @@ def test_report_puts_the_papers_numbers_beside_ours(tmp_path):
     assert (tmp_path / "report.md").read_text().startswith("# affordkb task run")
     assert all(f.exists() and f.stat().st_size > 0 for f in files)
     assert {f.name for f in files} >= {"report.md", "table3.png", "table4.png"}
+
+
+def test_the_report_names_the_code_that_made_its_rows_and_says_when_they_mix():
+    one = [row("pick_from_clutter", "full", i, True, code="abc1234") for i in range(2)]
+    assert "code abc1234," in report.markdown(one) and "code versions" not in report.markdown(one)
+    mixed = one + [row("pick_from_clutter", "full", 2, True, code="def5678"), row("pick_from_clutter", "full", 3, True)]
+    text = report.markdown(mixed)
+    assert "code abc1234, def5678, unrecorded (3 code versions: the rows are not one experiment)" in text
+
+
+def test_the_code_version_is_this_checkouts_commit():
+    import subprocess
+    from pathlib import Path
+
+    import affordkb
+
+    head = subprocess.run(["git", "-C", str(Path(affordkb.__file__).parent), "rev-parse", "--short=7", "HEAD"],
+                          capture_output=True, text=True)
+    if head.returncode != 0:
+        pytest.skip("not a git checkout: the version is the package's")
+    assert runner.code_version().startswith(head.stdout.strip()[:7])

@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from affordkb.tasks import runner
 from affordkb.tasks.runner import RESULTS, row_key
 
 pytestmark = pytest.mark.slow
@@ -44,6 +45,7 @@ def test_three_tasks_end_to_end(tmp_path):
         assert set(got[task, "perceived"]["parts"]) <= {"handle", None}, got[task, "perceived"]["log"]
     for (_task, mode), r in got.items():
         assert r["seconds"] > 0 and set(r["goal"]) and r["seed"] >= 0 and r["contact"]
+        assert r["code"] == runner.code_version()  # the commit that made the row (this checkout's)
         assert r["steps"] > 0 or mode == "perceived"  # a perceived plan may find no acceptable grasp to execute
     report = (tmp_path / "report.md").read_text()
     assert "Table IV" in report and "Cut (avoid blade grasp)" in report

@@ -45,12 +45,20 @@ class EstimateParams:
 
 
 @dataclass(frozen=True)
+class SourceParams:
+    """The tracker as a pose source (source.py)."""
+
+    period_s: float
+
+
+@dataclass(frozen=True)
 class PoseParams:
     """Everything in pose/params.json."""
 
     anchors: AnchorParams
     estimate: EstimateParams
     track: TrackParams
+    source: SourceParams
 
 
 def load_pose_params(path: Path | str = PARAMS_FILE) -> PoseParams:

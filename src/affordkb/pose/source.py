@@ -1,10 +1,12 @@
 """The pose tracker as a pose source for the execution monitor (``affordkb.execution.poses.PoseSource``).
 
 :class:`TrackedPoses` holds one :class:`~affordkb.pose.object_tracker.ObjectTracker` per object. Asked for poses
-at a new time it predicts every track to that time, and at most every ``period_s`` it takes a new frame (from the
-``look`` it is given: render and detect) and corrects each track on its detection. What it returns is what the
-camera and the filter say, never the simulator's state: an object whose track is lost keeps its last pose.
-Each new estimate can be handed to ``on_estimate`` (the pipeline writes it to the knowledge base).
+at a new time it predicts every track to that time, and at most every ``period_s`` (pose/params.json "source") it
+takes a new frame (from the ``look`` it is given: render and detect) and corrects each track on its detection.
+What it returns is what the camera and the filter say, never the simulator's state: an object whose track is
+lost keeps its last pose.
+A frame's new estimates are handed together to ``on_estimates`` (the pipeline writes them to the knowledge base in
+one commit: one per frame, not one per object).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from affordkb.perception.detectors.base import Detection
 from affordkb.perception.frame import RGBDFrame
 from affordkb.pose.estimate import PoseEstimate
 from affordkb.pose.object_tracker import ObjectTracker
+from affordkb.pose.params import pose_params
 from affordkb.pose.reference import Reference
 
 Look = Callable[[float], tuple[RGBDFrame, list[Detection]]]
@@ -29,9 +32,11 @@ class TrackedPoses:
     """Object poses from the camera through the trackers; see the module."""
 
     def __init__(self, trackers: dict[str, ObjectTracker], look: Look, clock: Callable[[], float],
-                 period_s: float = 0.1, on_estimate: Callable[[PoseEstimate], None] | None = None) -> None:
-        self.trackers, self.look, self.clock, self.period_s = trackers, look, clock, period_s
-        self.on_estimate = on_estimate
+                 period_s: float | None = None,
+                 on_estimates: Callable[[list[PoseEstimate]], None] | None = None) -> None:
+        self.trackers, self.look, self.clock = trackers, look, clock
+        self.period_s = pose_params().source.period_s if period_s is None else period_s
+        self.on_estimates = on_estimates
         self.frames = 0  # frames taken
         self.statuses: dict[str, list[str]] = {n: [] for n in trackers}
         self._now: float | None = None
@@ -118,6 +123,7 @@ class TrackedPoses:
         frame, detections = seen if seen is not None else self.look(now)
         self.frames += 1
         seen = {d.name: d for d in detections if d.name in self.trackers}
+        estimates: list[PoseEstimate] = []
         for name, tracker in self.trackers.items():
             det = seen.get(name)
             if det is None:
@@ -127,11 +133,13 @@ class TrackedPoses:
                 obs = tracker.observe(frame, det.mask, det.box)
                 pose = tracker.pose
                 self.statuses[name].append(obs.status)
-                if obs.estimate is not None and self.on_estimate is not None and pose is not None:
-                    self.on_estimate(PoseEstimate(name, pose, tracker.covariance, obs.estimate.fitness,
+                if obs.estimate is not None and pose is not None:
+                    estimates.append(PoseEstimate(name, pose, tracker.covariance, obs.estimate.fitness,
                                                   obs.estimate.rmse, now, "tracker"))
             if pose is not None:
                 self._held[name] = pose
+        if estimates and self.on_estimates is not None:
+            self.on_estimates(estimates)
 
 
 def _rest_geometry(name: str, reference: Reference | None) -> ObjectGeometry:

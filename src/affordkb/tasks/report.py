@@ -31,9 +31,11 @@ def _conditions(rows: list[dict]) -> str:
     hours = sum(r.get("seconds", 0.0) for r in rows) / 3600
     modes = sorted({r.get("perception", "oracle") for r in rows})
     contact = sorted({r.get("contact", "") or "unrecorded" for r in rows})
+    code = sorted({r.get("code") or "unrecorded" for r in rows})
+    mixed = f" ({len(code)} code versions: the rows are not one experiment)" if len(code) > 1 else ""
     return (f"{len(rows)} trials ({len(trials)} initial states), perception: {', '.join(modes)}, disturbances: "
-            f"{', '.join(disturb) or 'none'}, contact settings {', '.join(contact)}, {errors} trials ended in an "
-            f"error, {hours:.2f} h of worker time.")
+            f"{', '.join(disturb) or 'none'}, contact settings {', '.join(contact)}, code {', '.join(code)}{mixed}, "
+            f"{errors} trials ended in an error, {hours:.2f} h of worker time.")
 
 
 def table_iii(rows: list[dict], task: str = CLUTTER_TASK) -> str | None:

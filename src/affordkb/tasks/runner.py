@@ -75,6 +75,29 @@ def contact_settings() -> str:
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
 
 
+@lru_cache(maxsize=1)
+def code_version() -> str:
+    """The code a row was made by, for its provenance (the row's "code"): the git commit of the checkout the
+    package runs from, with "-dirty" when tracked files differ from it; the package version outside a checkout.
+    Not part of a trial's key: a resumed run at another commit is allowed, and the report names every commit."""
+    import subprocess
+
+    import affordkb
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(["git", "-C", str(Path(affordkb.__file__).resolve().parent), *args],
+                                  capture_output=True, text=True, timeout=10, check=False)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout.strip() if done.returncode == 0 else None
+
+    head = git("rev-parse", "--short=7", "HEAD")
+    if not head:
+        return f"affordkb {getattr(affordkb, '__version__', 'unknown')}"
+    return head + ("-dirty" if git("status", "--porcelain", "--untracked-files=no") else "")
+
+
 def latest_rows(rows: list[dict]) -> list[dict]:
     """One row per trial and perception mode, the last written: a trial run again under other settings (a new
     contact fingerprint, or rows from before it was recorded) replaces the older row in a report."""
