@@ -7,7 +7,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 
 from affordkb import __version__
-from affordkb.api import problems
+from affordkb.api import docs, problems
 from affordkb.api.body_limit import BodyLimit
 from affordkb.api.hosts import HostAllowList
 from affordkb.api.kb_problems import kb_problem
@@ -35,9 +35,11 @@ def create_app(settings: Settings | None = None, engine: PrologEngine | None = N
         yield
         service.close()
 
-    app = FastAPI(title="affordkb", version=__version__, description=DESCRIPTION, lifespan=lifespan)
+    app = FastAPI(title="affordkb", version=__version__, description=DESCRIPTION, lifespan=lifespan,
+                  docs_url=None, redoc_url=None)  # docs.install serves them from local files
     app.state.service = service
     problems.install(app)
+    docs.install(app)
 
     @app.exception_handler(KBError)
     async def _kb_error(request: Request, exc: KBError):
