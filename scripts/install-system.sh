@@ -4,6 +4,7 @@ set -euo pipefail
 pkgs=(
   swi-prolog-nox            # the Prolog engine the knowledge base is mirrored into
   libegl1 libgl1 libosmesa6 libglfw3 libgles2  # offscreen MuJoCo rendering on the CPU (EGL or OSMesa)
+  chromium                  # headless browser for tests/api/test_docs_page.py (playwright drives /usr/bin/chromium)
 )
 missing=()
 for p in "${pkgs[@]}"; do
