@@ -21,7 +21,7 @@ def test_round_trip_is_exact(store, scene_id):
     b = BNode("edge7")
     triples = MUG + [
         (b, RDF.type, AKB.CollisionRisk), (b, AKB.source, AKB.mug0), (b, AKB.target, AKB.mug0),
-        (b, AKB.riskScore, Literal("0.850", datatype=XSD.double)),      # lexical form kept, not 0.85
+        (b, AKB.riskScore, Literal("0.850", datatype=XSD.double, normalize=False)),  # lexical form kept, not 0.85
         (AKB.mug0, URIRef("http://www.w3.org/2000/01/rdf-schema#label"), Literal("tasse à café", lang="fr")),
         (AKB.mug0, URIRef("http://www.w3.org/2000/01/rdf-schema#comment"), Literal('say "hi"\nnew line \\ ok')),
         (AKB.mug0, AKB.centreOfMass, Literal("0 0 0.05", datatype=AKB.Vector3)),

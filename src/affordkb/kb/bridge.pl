@@ -14,8 +14,20 @@ Python calls only these predicates, always from the one engine thread. Arguments
 answers leave as JSON text that Python turns into Python values, so no Prolog term text and no byte
 strings reach a caller. Triples cross as N-Triples, which keeps IRIs, blank-node labels, datatypes and
 language tags exact.
+
+Lexical forms are kept exact too. rdf_db shares one stored literal among all that compare equal, and it
+compares numeric literals with an atom lexical form by value: "1.0"^^xsd:decimal asserted after "1"^^xsd:decimal
+(in any graph, the kb's included, even one since retracted) reads back as "1", and retracting "1.0" then finds
+nothing. Any other value it matches without its datatype ("1"^^xsd:integer and "1"^^xsd:decimal as strings are
+one triple to it). So a literal of a numeric datatype is stored as literal(type(T, lexical_form(T, Text))),
+Text the lexical form as a string: a term rdf_db compares whole, datatype and text. rdf11's rdf/3 reads it as
+a number (1.0^^xsd:decimal, through its out_type_hook/3 below), so the rules compare numbers as before. Only a
+pattern with the number bound (rdf(S, P, 1.0^^xsd:decimal)) no longer matches a scene's literal (it matched
+those spelled as rdf11 spells the number, and no other): read the value and compare it (number_value/2).
 */
 :- use_module(library(semweb/rdf_db)).     % raw literal(type(T, Lex)) terms: exact round trip
+:- use_module(library(xsdp_types), [xsdp_numeric_uri/2]).
+:- use_module(library(sgml), [xsd_number_string/2]).
 :- use_module(library(semweb/rdf_ntriples)).
 :- use_module(library(http/json)).
 :- use_module(library(time)).
@@ -134,6 +146,7 @@ encode_literal(type(T, V), _{t:lit, v:Lex, dt:T}) :- !, lexical(V, Lex).
 encode_literal(lang(L, V), _{t:lit, v:Lex, lang:L}) :- !, lexical(V, Lex).
 encode_literal(V, _{t:lit, v:Lex}) :- lexical(V, Lex).
 
+lexical(lexical_form(_, S), S) :- string(S), !.   % a numeric literal as stored (stored/2)
 lexical(V, S) :- ( string(V) -> S = V ; atom(V) -> atom_string(V, S) ; format(string(S), "~w", [V]) ).
 
 %   error_dict(+Mode, +Error, +GoalText, -Dict): the reply for an error. A sandboxed goal's errors
@@ -277,16 +290,38 @@ ntriples(Text, Triples) :-
                        rdf_read_ntriples(In, Triples, [anon_prefix('_:'), on_error(error)]),
                        close(In)).
 
-assert_in(G, rdf(S, P, O)) :- rdf_assert(S, P, O, G).
+assert_in(G, rdf(S, P, O0)) :- stored(O0, O), rdf_assert(S, P, O, G).
 % rdf_retractall/4 with a plain literal(V) also removes "V"@en and typed twins: put those back.
 retract_in(G, rdf(S, P, literal(V))) :- atomic(V), !,
     findall(Twin, ( rdf(S, P, Twin, G), Twin = literal(X), X \== V, literal_text(X, V) ), Twins),
     rdf_retractall(S, P, literal(V), G),
     forall(member(T, Twins), rdf_assert(S, P, T, G)).
-retract_in(G, rdf(S, P, O)) :- rdf_retractall(S, P, O, G).
+retract_in(G, rdf(S, P, O0)) :-
+    stored(O0, O),
+    rdf_retractall(S, P, O, G),
+    (   O \== O0 -> rdf_retractall(S, P, O0, G) ; true ).   % and as an rdf11 assert (the REPL's) stores it
 
 literal_text(lang(_, V), V).
 literal_text(type(_, V), V).
+
+%!  stored(+Object, -Stored) is det.
+%
+%   The term rdf_db holds for an object read from N-Triples: a numeric literal as
+%   literal(type(T, lexical_form(T, Text))) (see the module's documentation), anything else as it is.
+stored(literal(type(T, Lex)), literal(type(T, lexical_form(T, Text)))) :-
+    atom(Lex), xsdp_numeric_uri(T, _), !,
+    atom_string(Lex, Text).
+stored(O, O).
+
+%   rdf11 reads a stored numeric literal as its number, as it reads one with an atom lexical form, and
+%   a form with a plus sign as a number too (xsd_number_string(N, "+7") gives the term +(7)). A lexical
+%   form that is no number (validation lets none in) reads as its text.
+:- multifile rdf11:out_type_hook/3.
+rdf11:out_type_hook(_Type, Value, lexical_form(_, Text)) :-
+    (   catch(xsd_number_string(N, Text), _, fail)
+    ->  ( N = +(M), number(M) -> Value = M ; Value = N )
+    ;   Value = Text
+    ).
 
 %!  py_graph_triples(+Graph, -Json) is det.
 %

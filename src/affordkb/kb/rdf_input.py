@@ -15,17 +15,20 @@ import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
+from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
 import pyoxigraph as ox
 import rdflib.plugins.shared.jsonld.context as jsonld_context
-from rdflib import BNode, Dataset, Graph, Literal, URIRef
+from rdflib import RDF, BNode, Dataset, Graph, Literal, URIRef
 from rdflib.exceptions import ParserError
 from rdflib.graph import DATASET_DEFAULT_GRAPH_ID
 from rdflib.namespace import XSD
+from rdflib.parser import Parser
+from rdflib.plugin import register
 from rdflib.plugins.parsers.jsonld import Parser as JsonLDParser
-from rdflib.plugins.parsers.notation3 import BadSyntax
+from rdflib.plugins.parsers.notation3 import BadSyntax, RDFSink, SinkParser, TurtleParser, sfloat
 from rdflib.plugins.shared.jsonld.context import Context
 
 from affordkb.kb.errors import LoadError
@@ -77,13 +80,55 @@ def _no_relative_iris(source: str, triples: list[Triple]) -> list[Triple]:
     return triples
 
 
+# Literals as written. rdflib rewrites each literal it parses into its canonical form (normalize=True): "1."
+# and "1"^^xsd:decimal both become "1", "+7" and 007 become "7", "1"^^xsd:boolean "true", so distinct terms of
+# the file would reach the store and the mirror as one. These keep each literal's lexical form.
+class _ExactSink(RDFSink):
+    def newLiteral(self, s: str, dt: URIRef | None, lang: str | None) -> Literal:  # noqa: N802 - rdflib's name
+        return Literal(s, datatype=dt, normalize=False) if dt else Literal(s, lang=lang)
+
+
+_NUMBER_TAIL = re.compile(r"[-+0-9.eE]+\Z")  # a bare number token at the end of what was read
+_BARE = {int: XSD.integer, Decimal: XSD.decimal, sfloat: XSD.double}
+
+
+class _ExactSinkParser(SinkParser):
+    """rdflib's Turtle reader, keeping a bare number's token (007, +7, 1.0E0) instead of its Python value."""
+
+    def nodeOrLiteral(self, argstr: str, i: int, res: list) -> int:  # noqa: N802 - rdflib's name
+        j = super().nodeOrLiteral(argstr, i, res)
+        if j >= 0 and res and type(res[-1]) in _BARE:  # a number read just now (a bool is no int here)
+            token = _NUMBER_TAIL.search(argstr[i:j])
+            if token is not None:
+                res[-1] = Literal(token.group(), datatype=_BARE[type(res[-1])], normalize=False)
+        return j
+
+
+class _ExactTurtleParser(TurtleParser):
+    """rdflib's Turtle parser (TurtleParser.parse) with the sink and reader above."""
+
+    def parse(self, source, graph: Graph, encoding: str | None = "utf-8", turtle: bool = True) -> None:
+        if encoding not in (None, "utf-8"):
+            raise ParserError(f"Turtle files are always utf-8 encoded, I was passed: {encoding}")
+        sink = _ExactSink(graph)
+        base = graph.absolutize(source.getPublicId() or source.getSystemId() or "")
+        p = _ExactSinkParser(sink, baseURI=base, turtle=turtle)
+        p.loadStream(source.getCharacterStream() or source.getByteStream())
+        for prefix, namespace in p._bindings.items():
+            graph.bind(prefix, namespace)
+
+
+EXACT_TURTLE = "affordkb-exact-turtle"  # the format name Graph.parse knows it by
+register(EXACT_TURTLE, Parser, __name__, "_ExactTurtleParser")
+
+
 def _turtle(source: str, path: str | Path | None, data: str | None) -> list[Triple]:
     g = Graph()
     try:
         if path is not None:
-            g.parse(str(path), format="turtle")
+            g.parse(str(path), format=EXACT_TURTLE)
         else:  # a client's text has no base: rdflib would resolve <x> against the server's working directory
-            g.parse(data=data, format="turtle", publicID=NO_BASE)
+            g.parse(data=data, format=EXACT_TURTLE, publicID=NO_BASE)
     except BadSyntax as e:
         why = getattr(e, "_why", None) or e.message
         raise LoadError(f"{source}:{e.lines + 1}: Turtle syntax error: {why}") from None
@@ -117,7 +162,7 @@ def _ntriples(source: str, path: str | Path | None, data: str | None) -> list[Tr
                 return Literal(t.value, lang=t.language)
             if t.datatype.value == str(XSD.string):
                 return Literal(t.value)
-            return Literal(t.value, datatype=URIRef(t.datatype.value))
+            return Literal(t.value, datatype=URIRef(t.datatype.value), normalize=False)  # as written
         raise LoadError(f"{source}: {str(t)[:80]}: triple terms (RDF 1.2) are not supported")
 
     try:
@@ -261,6 +306,11 @@ class _CheckedParser(JsonLDParser):
         out = super()._to_object(dataset, graph, context, term, node, inlist)
         if out is None and len(self.dropped) == seen and not _is_null(context, node):
             self.dropped.append(f"the value {_short(node)} (a language tag with a space, or a list in a list)")
+        if isinstance(out, Literal) and out.datatype is not None and out.datatype != RDF.JSON:
+            # A typed string value is a lexical form: kept as written (rdflib would write "1.0" as "1").
+            lexical = context.get_value(node) if isinstance(node, dict) else node
+            if isinstance(lexical, str) and lexical != str(out):
+                out = Literal(lexical, datatype=out.datatype, normalize=False)
         return out
 
 

@@ -8,6 +8,7 @@ store, which Oxigraph writes as one RocksDB write batch: a crash (kill -9) leave
 
 from __future__ import annotations
 
+import re
 import threading
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -18,6 +19,9 @@ import pyoxigraph
 from oxrdflib import OxigraphStore
 from rdflib import BNode, Dataset, Graph, Literal, URIRef
 from rdflib.namespace import XSD
+from rdflib.plugin import register
+from rdflib.plugins.serializers.turtle import TurtleSerializer
+from rdflib.serializer import Serializer
 
 from affordkb import paths
 from affordkb.kb.engine import PrologEngine
@@ -28,8 +32,10 @@ from affordkb.kb.rdf_input import parse_rdf
 from affordkb.kb.terms import Triple, nt_term
 from affordkb.kb.validation import DataView, Validator
 
+EXACT_TURTLE = "affordkb-exact-turtle"
 EXPORT_FORMATS = {
-    "turtle": "turtle", "ttl": "turtle", "nt": "nt", "ntriples": "nt", "json-ld": "json-ld", "jsonld": "json-ld",
+    "turtle": EXACT_TURTLE, "ttl": EXACT_TURTLE, "nt": "nt", "ntriples": "nt", "json-ld": "json-ld",
+    "jsonld": "json-ld",
 }
 
 
@@ -146,6 +152,8 @@ class Store:
         graph_iri = scene_graph_iri(tx.scene)
         tx.added = [canonical(t) for t in tx.added]
         tx.removed = [canonical(t) for t in tx.removed]
+        if self._oxigraph is not None:  # what Oxigraph will hold, for the mirror and for removals as written
+            tx.added, tx.removed = as_oxigraph_holds(tx.added), as_oxigraph_holds(tx.removed)
         with self._lock:
             graph = self._graph(tx.scene)
             wanted = dict.fromkeys(tx.added)  # ordered, without repeats
@@ -260,6 +268,29 @@ class Store:
             self._oxigraph = None  # the last reference: RocksDB closes and the directory may be opened again
 
 
+# Turtle's bare numbers and booleans, by datatype: a literal is written bare only when its lexical form is one.
+_BARE = {XSD.integer: re.compile(r"[+-]?[0-9]+"), XSD.decimal: re.compile(r"[+-]?[0-9]*\.[0-9]+"),
+         XSD.double: re.compile(r"[+-]?([0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)[eE][+-]?[0-9]+"),
+         XSD.boolean: re.compile(r"true|false")}
+
+
+class _ExactTurtleSerializer(TurtleSerializer):
+    """rdflib's Turtle writer, writing each literal as its lexical form. rdflib writes a number or boolean bare in
+    its own spelling ("0.85"^^xsd:double as 8.5e-01, "1"^^xsd:decimal as 1.0) and takes the lexical form for a
+    bare token even where it is none ("1."^^xsd:decimal as 1., which Turtle cannot read, "1"^^xsd:boolean as 1,
+    an integer): those are written quoted with their datatype."""
+
+    def label(self, node, position):  # noqa: ANN001, ANN201 - rdflib's signature
+        if isinstance(node, Literal) and node.datatype in _BARE:
+            lexical = str(node)
+            if not (_BARE[node.datatype].fullmatch(lexical) and node._literal_n3(use_plain=True) == lexical):
+                return node._literal_n3(use_plain=False, qname_callback=lambda dt: self.get_pname(dt, False))
+        return super().label(node, position)
+
+
+register(EXACT_TURTLE, Serializer, __name__, "_ExactTurtleSerializer")
+
+
 class _OxigraphReader(OxigraphStore):
     """oxrdflib's store, reading a plain literal back plain: it gives every one xsd:string, which RDF 1.1 makes
     the same term but rdflib does not, so a scene read from disk would differ from what was committed (and
@@ -322,6 +353,34 @@ def _split_blank(triples: Iterable[Triple]) -> tuple[list[Triple], list[Triple]]
 def _lines(triples: list[Triple], names: dict[BNode, str]) -> str:
     # N-Triples escapes are SPARQL's too (ECHAR, UCHAR), so literals arrive with their exact lexical form.
     return "".join(" ".join(names[x] if isinstance(x, BNode) else nt_term(x) for x in t) + " .\n" for t in triples)
+
+
+_HELD: dict[tuple[str, str], Literal] = {}  # (lexical form, datatype) -> the literal Oxigraph holds for it
+
+
+def as_oxigraph_holds(triples: list[Triple]) -> list[Triple]:
+    """The triples with each typed literal as the on-disk store reads it back. Oxigraph keeps numbers, booleans and
+    dates by value ("0.85e0"^^xsd:double as "0.85", "1."^^xsd:decimal as "1", "3"^^xsd:int as "3"^^xsd:integer),
+    and oxrdflib makes its literal into rdflib's canonical one ("1"^^xsd:double as "1.0"). The mirror must hold
+    that form too, and a removal written as the addition was must find it."""
+    typed = {(str(o), str(o.datatype)) for _, _, o in triples
+             if isinstance(o, Literal) and o.datatype is not None and o.datatype != XSD.string}
+    new = sorted(typed - _HELD.keys())
+    if new:
+        if len(_HELD) > 100_000:
+            _HELD.clear()
+        scratch = pyoxigraph.Store()  # in memory: Oxigraph's own encoding, read back
+        p = pyoxigraph.NamedNode("urn:affordkb:held")
+        scratch.extend(pyoxigraph.Quad(pyoxigraph.NamedNode(f"urn:affordkb:held:{i}"), p,
+                                       pyoxigraph.Literal(lex, datatype=pyoxigraph.NamedNode(dt)))
+                       for i, (lex, dt) in enumerate(new))
+        for q in scratch:
+            o = q.object
+            _HELD[new[int(q.subject.value.rsplit(":", 1)[1])]] = Literal(o.value, datatype=URIRef(o.datatype.value))
+    if not typed:
+        return triples
+    return [(s, p, _HELD.get((str(o), str(o.datatype)), o)) if isinstance(o, Literal) and o.datatype is not None
+            else (s, p, o) for s, p, o in triples]
 
 
 def canonical(t: Triple) -> Triple:

@@ -61,8 +61,8 @@ def rdf_node(value: Any) -> Node:
         return URIRef(value["v"])
     if tag == "bnode":
         return BNode(value["v"])
-    if tag == "lit":
-        return Literal(value["v"], lang=value.get("lang"), datatype=value.get("dt"))
+    if tag == "lit":  # as written: rdflib would rewrite "1.0"^^xsd:decimal as "1" (normalize=False keeps it)
+        return Literal(value["v"], lang=value.get("lang"), datatype=value.get("dt"), normalize=False)
     if tag == "atom":
         return URIRef(value["v"])
     raise ValueError(f"not an RDF term: {value!r}")
@@ -89,7 +89,7 @@ def python_value(value: Any) -> Any:
         lex = value["v"]
         if dt in _NUMERIC and isinstance(lex, (int, float)):
             return lex
-        lit = Literal(str(lex), lang=value.get("lang"), datatype=dt)
+        lit = Literal(str(lex), lang=value.get("lang"), datatype=dt, normalize=False)
         if dt in _NUMERIC or dt == str(XSD.boolean):
             py = lit.toPython()
             if isinstance(py, (int, float, bool)):
