@@ -8,7 +8,8 @@ from dataclasses import dataclass
 
 import fcl
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+
+from affordkb.geometry.hulls import hull_faces
 
 
 @dataclass
@@ -38,16 +39,9 @@ class Body:
 
 
 def convex(vertices: np.ndarray) -> fcl.CollisionObject:
-    """An fcl.Convex of the hull of the vertices (a degenerate set is padded to a thin volume)."""
-    v = np.asarray(vertices, dtype=float)
-    try:
-        hull = ConvexHull(v)
-    except QhullError:
-        pad = np.array([[0, 0, 0], [1e-3, 0, 0], [0, 1e-3, 0], [0, 0, 1e-3]])
-        v = (v[:, None, :] + pad[None]).reshape(-1, 3)
-        hull = ConvexHull(v)
-    faces = np.hstack([np.full((len(hull.simplices), 1), 3), hull.simplices]).ravel()
-    return fcl.CollisionObject(fcl.Convex(v, len(hull.simplices), faces))
+    """An fcl.Convex of the hull of the vertices (a degenerate set is padded to a thin volume: hulls.solid_hull)."""
+    v, faces, n = hull_faces(vertices)
+    return fcl.CollisionObject(fcl.Convex(v, n, faces))
 
 
 def body(name: str, pieces: list[np.ndarray]) -> Body:
@@ -79,6 +73,5 @@ def box_gap(a: Body, b: Body) -> float:
 
 def fcl_faces(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Triangulated hull of a piece as ``fcl.Convex`` wants it: (vertices, flat face list)."""
-    hull = ConvexHull(vertices)
-    faces = np.hstack([np.full((len(hull.simplices), 1), 3), hull.simplices]).astype(np.int32).ravel()
-    return vertices, faces
+    v, faces, _ = hull_faces(vertices)
+    return v, faces

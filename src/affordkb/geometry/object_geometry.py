@@ -17,6 +17,7 @@ import numpy as np
 import trimesh
 
 from affordkb.geometry.bodies import convex
+from affordkb.geometry.hulls import hull_mesh
 
 # Pieces closer than this along a line count as touching (adjacent primitives meet exactly or overlap).
 MERGE_TOL = 1e-6
@@ -115,8 +116,9 @@ class ObjectGeometry:
 
     @classmethod
     def from_points(cls, name: str, part_points: dict[str, np.ndarray], com) -> ObjectGeometry:
-        """One convex hull per part of a perceived point cloud (world frame)."""
-        hulls = {p: trimesh.convex.convex_hull(np.asarray(pts, dtype=float)) for p, pts in part_points.items()}
+        """One convex hull per part of a perceived point cloud (world frame), as perception makes a part's
+        (hulls.hull_mesh: a flat cloud is given a thickness)."""
+        hulls = {p: hull_mesh(pts) for p, pts in part_points.items()}
         return cls(name, hulls, com, pieces={p: [h] for p, h in hulls.items()})
 
     # -- queries -----------------------------------------------------------------------------------

@@ -32,6 +32,7 @@ from rdflib import URIRef
 from scipy.ndimage import label
 from scipy.spatial import ConvexHull, QhullError
 
+from affordkb.geometry.hulls import hull_mesh, solid_hull
 from affordkb.geometry.object_geometry import ObjectGeometry
 from affordkb.kb.knowledge import CategoryKnowledge
 from affordkb.kb.namespace import AKB
@@ -47,9 +48,6 @@ RANSAC_SEED = 0
 # Fewer points than this give no usable hull (as perception.objects.MIN_POINTS).
 MIN_POINTS = 8
 MAX_CLUSTER_CELLS = 2e7  # a part's cube grid larger than this (150 m^3 of 7.5 mm cubes) is not clustered
-# A part whose completed points are flat (a sheet lying on the table) is given this thickness (m), so that it
-# has a hull; the old box model floors each side at the same 1 mm.
-MIN_THICKNESS = 1e-3
 
 
 @dataclass(frozen=True)
@@ -313,32 +311,18 @@ def seen_part(points: np.ndarray, support: SupportPlane) -> np.ndarray:
 
 
 def hull(points: np.ndarray) -> trimesh.Trimesh:
-    """The points' convex hull as a mesh (what the planner samples and checks; see :func:`_qhull`)."""
-    pts, h = _qhull(points)
-    return trimesh.convex.convex_hull(pts[h.vertices])
+    """The points' convex hull as a mesh (what the planner samples and checks; geometry.hulls.hull_mesh: flat points
+    are first given a thickness)."""
+    return hull_mesh(points)
 
 
 def hull_mass(part_points: dict[str, np.ndarray]) -> tuple[float, np.ndarray]:
     """Total volume (m^3) and volume-weighted centroid of the parts' convex hulls: the centre of mass of one
     uniform material (where hulls overlap, as a neck's and a body's do at the shoulder, that volume counts
     twice). Computed on qhull's facets directly: a mesh per part is the planner's to build."""
-    vols, cents = zip(*(_volume_centroid(*_qhull(p)) for p in part_points.values()))
+    vols, cents = zip(*(_volume_centroid(*solid_hull(p)) for p in part_points.values()))
     v = np.array(vols)
     return float(v.sum()), (v[:, None] * np.array(cents)).sum(axis=0) / v.sum()
-
-
-def _qhull(points: np.ndarray) -> tuple[np.ndarray, ConvexHull]:
-    """The points and their convex hull; points that span no volume (a sheet on the table, a few points) are
-    first given MIN_THICKNESS along each axis, so that every part has a hull."""
-    pts = np.asarray(points, dtype=float)
-    try:
-        h = ConvexHull(pts)
-        if h.volume > 0:
-            return pts, h
-    except (QhullError, ValueError):
-        pass
-    pts = np.vstack([pts] + [pts + d for d in MIN_THICKNESS * np.eye(3)])
-    return pts, ConvexHull(pts)
 
 
 def _volume_centroid(points: np.ndarray, h: ConvexHull) -> tuple[float, np.ndarray]:
