@@ -9,6 +9,7 @@ import pytest
 from affordkb.tasks import report, runner
 from affordkb.tasks.methods import METHODS, resolve_methods
 from affordkb.tasks.metrics import overall, summarize, wilson
+from affordkb.tasks.suite import SUITE
 
 
 def row(task, method, trial, success, **kw):
@@ -25,6 +26,25 @@ def test_wilson_matches_the_textbook_interval():
     assert lo == pytest.approx(76.4, abs=0.1) and hi == pytest.approx(99.1, abs=0.1)
     assert wilson(0, 20)[0] == 0.0 and wilson(20, 20)[1] == 100.0
     assert wilson(0, 0) == (0.0, 0.0)
+
+
+def _textbook_wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The formula wilson() was written as before it called scipy (Wilson 1927, no continuity correction)."""
+    import math
+
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (100 * max(0.0, c - h), 100 * min(1.0, c + h))
+
+
+def test_scipys_wilson_interval_is_the_textbook_formulas():
+    for n in [1, 2, 3, 5, 10, 20, 37, 50, 100, 400]:
+        for k in sorted({0, 1, n // 3, n // 2, n - 1, n}):
+            got, want = wilson(k, n), _textbook_wilson(k, n)
+            assert got == pytest.approx(want, abs=1e-3), (k, n)
+    assert wilson(7, 20, z=2.576) == pytest.approx(_textbook_wilson(7, 20, z=2.576), abs=1e-3)  # 99%
 
 
 def test_rates_per_task_and_method():
@@ -80,6 +100,35 @@ def test_report_puts_the_papers_numbers_beside_ours(tmp_path):
     assert {f.name for f in files} >= {"report.md", "table3.png", "table4.png"}
 
 
+def test_the_plots_draw_each_rate_with_its_wilson_interval(tmp_path, monkeypatch):
+    from matplotlib.axes import Axes
+
+    drawn = []
+    bar = Axes.bar
+
+    def recording_bar(self, x, height, *args, **kw):
+        drawn.append((list(height), kw.get("yerr")))
+        return bar(self, x, height, *args, **kw)
+
+    monkeypatch.setattr(Axes, "bar", recording_bar)
+    rows = [row("pick_from_clutter", "full", i, i < 3, collision=i == 0) for i in range(4)]
+    rows += [row("cut_avoid_blade_grasp", "geometry", i, i < 1) for i in range(5)]
+    report.plots(rows, tmp_path)
+    clutter, suite_geometry, suite_full = drawn
+    assert clutter[0] == [75.0, 25.0, 75.0]  # success, collision, stability of 4 trials
+    for rate, k, below, above in zip(clutter[0], (3, 1, 3), *clutter[1]):
+        lo, hi = wilson(k, 4)
+        assert (rate - below, rate + above) == pytest.approx((lo, hi))
+    shown = [t.slug for t in SUITE.values() if t.slug in ("cut_avoid_blade_grasp", "pick_from_clutter")]
+    cut, clutter_task = shown.index("cut_avoid_blade_grasp"), shown.index("pick_from_clutter")
+    assert suite_geometry[0][cut] == 20.0
+    assert (20.0 - suite_geometry[1][0][cut], 20.0 + suite_geometry[1][1][cut]) == pytest.approx(wilson(1, 5))
+    assert suite_geometry[0][clutter_task] == 0 and suite_geometry[1][0][clutter_task] == 0.0  # no trials, no bar
+    assert suite_geometry[1][1][clutter_task] == 0.0
+    assert (75.0 - suite_full[1][0][clutter_task], 75.0 + suite_full[1][1][clutter_task]) == pytest.approx(
+        wilson(3, 4))
+
+
 def test_the_report_names_the_code_that_made_its_rows_and_says_when_they_mix():
     one = [row("pick_from_clutter", "full", i, True, code="abc1234") for i in range(2)]
     assert "code abc1234," in report.markdown(one) and "code versions" not in report.markdown(one)
@@ -99,3 +148,12 @@ def test_the_code_version_is_this_checkouts_commit():
     if head.returncode != 0:
         pytest.skip("not a git checkout: the version is the package's")
     assert runner.code_version().startswith(head.stdout.strip()[:7])
+
+
+def test_plots_never_mix_perception_modes(tmp_path):
+    rows = [row("pick_from_clutter", m, i, i % 2 == 0, perception=mode)
+            for m in ("geometry", "full") for i in range(4) for mode in ("perceived", "oracle")]
+    names = {f.name for f in report.plots(rows, tmp_path)}
+    assert names == {"table3.png", "table4.png", "table3-oracle.png", "table4-oracle.png"}
+    (tmp_path / "one").mkdir()
+    assert {f.name for f in report.plots(rows[:1], tmp_path / "one")} == {"table3.png", "table4.png"}

@@ -540,11 +540,16 @@ class _Parser:
 
 @lru_cache(maxsize=1)
 def known_tasks() -> dict[str, str]:
-    """Task classes of kb/tasks.ttl, lower-case name -> class name (``cuttingtask`` -> ``CuttingTask``)."""
+    """Task classes of kb/tasks.ttl, lower-case name -> class name (``cuttingtask`` -> ``CuttingTask``): the akb:
+    subjects of the file named ...Task, by name (a graph keeps no order)."""
+    from rdflib import Graph
+
+    from affordkb.kb.namespace import AKB
     from affordkb.paths import root
 
-    text = (root() / "kb" / "tasks.ttl").read_text(encoding="utf-8")
-    return {t.lower(): t for t in re.findall(r"^akb:(\w+Task)\b", text, flags=re.MULTILINE)}
+    g = Graph().parse(root() / "kb" / "tasks.ttl", format="turtle")
+    names = sorted(str(t)[len(str(AKB)):] for t in g.subjects(unique=True) if str(t).startswith(str(AKB)))
+    return {n.lower(): n for n in names if re.fullmatch(r"\w+Task", n)}
 
 
 @lru_cache(maxsize=1)

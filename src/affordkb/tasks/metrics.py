@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from dataclasses import dataclass
 
@@ -35,14 +34,16 @@ class Summary:
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """The Wilson score interval of k successes in n trials, in percent: 20 trials leave wide intervals."""
+    """The Wilson score interval of k successes in n trials, in percent: 20 trials leave wide intervals.
+
+    scipy's (``binomtest(k, n).proportion_ci(method="wilson")``, no continuity correction) at the confidence whose
+    normal quantile is ``z`` (1.96: 95.00004%), so the bounds are the textbook formula's with that z."""
+    from scipy.stats import binomtest, norm  # here: scipy.stats takes a while to import
+
     if n == 0:
         return (0.0, 0.0)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (100 * max(0.0, c - h), 100 * min(1.0, c + h))
+    ci = binomtest(k, n).proportion_ci(confidence_level=2 * norm.cdf(z) - 1, method="wilson")
+    return (100 * max(0.0, ci.low), 100 * min(1.0, ci.high))
 
 
 def _pct(rows: list[dict], key: str) -> float:

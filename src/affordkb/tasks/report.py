@@ -152,7 +152,7 @@ def markdown(rows: list[dict], command: str = "") -> str:
     parts = ["# affordkb task run", "", _conditions(rows)]
     if command:
         parts += ["", "Made by:", "", "```", command, "```"]
-    modes = sorted({r.get("perception", "oracle") for r in rows}, key=lambda m: m != "perceived")
+    modes = _modes(rows)
     if len(modes) == 1:
         return "\n".join(parts + _tables(rows))
     for mode in modes:
@@ -171,14 +171,38 @@ def _tables(rows: list[dict]) -> list[str]:
 
 
 def plots(rows: list[dict], out: Path) -> list[Path]:
-    """table3.png and table4.png: our rates as bars, the paper's as black markers."""
+    """table3.png and table4.png: our rates as bars with their 95% Wilson intervals (tasks.metrics.wilson) as error
+    bars, the paper's as black markers. One pair per perception mode, never the two mixed in a bar: the first mode
+    of the report (perceived) as table3.png and table4.png, another as table3-MODE.png and table4-MODE.png."""
+    modes = _modes(rows)
+    made: list[Path] = []
+    for i, mode in enumerate(modes):
+        mine = [r for r in rows if r.get("perception", "oracle") == mode]
+        made += _plots(mine, out, "" if i == 0 else f"-{mode}", mode)
+    return made
+
+
+def _modes(rows: list[dict]) -> list[str]:
+    """The perception modes of the rows, perceived first (rows from before the mode was recorded are oracle)."""
+    return sorted({r.get("perception", "oracle") for r in rows}, key=lambda m: (m != "perceived", m))
+
+
+def _plots(rows: list[dict], out: Path, suffix: str, mode: str) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from affordkb.tasks.metrics import wilson
     from affordkb.tasks.suite import SUITE
+
+    def yerr(rates: list[float], ns: list[int]) -> list[list[float]]:
+        """Error bars (below, above) of rates in percent of n trials each (lists: matplotlib takes a 2 x 1 array's
+        row for a number)."""
+        cis = [wilson(round(r * n / 100), n) if n else (r, r) for r, n in zip(rates, ns)]
+        return [[max(0.0, r - lo) for r, (lo, _) in zip(rates, cis)],
+                [max(0.0, hi - r) for r, (_, hi) in zip(rates, cis)]]
 
     made = []
     s = summarize(rows)
@@ -189,15 +213,17 @@ def plots(rows: list[dict], out: Path) -> list[Path]:
         w = 0.8 / len(methods)
         for i, m in enumerate(methods):
             v = s[(CLUTTER_TASK, m)]
-            ax.bar(x + i * w, [v.success, v.collision, v.stability], w, label=METHODS[m].title)
+            rates = [v.success, v.collision, v.stability]
+            ax.bar(x + i * w, rates, w, yerr=yerr(rates, [v.n] * 3), capsize=2, error_kw={"lw": 0.8},
+                   label=METHODS[m].title)
             ax.plot(x + i * w, PAPER_TABLE_III[m], "k_", markersize=14, mew=2)
         ax.set_xticks(x + w * (len(methods) - 1) / 2, ["success", "collision", "stability"])
         ax.set_ylabel("% of trials")
         ax.set_ylim(0, 105)
-        ax.set_title("Clutter (bars: ours; black ticks: the paper)")
+        ax.set_title(f"Clutter, {mode} (bars: ours, 95% Wilson intervals; black ticks: the paper)")
         ax.legend(fontsize=7, loc="upper right")
         fig.tight_layout()
-        made.append(out / "table3.png")
+        made.append(out / f"table3{suffix}.png")
         fig.savefig(made[-1], dpi=110)
         plt.close(fig)
     tasks = [t for t in SUITE.values() if (t.slug, "full") in s or (t.slug, "geometry") in s]
@@ -205,16 +231,18 @@ def plots(rows: list[dict], out: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(10, 4))
         x = np.arange(len(tasks))
         for i, (m, key) in enumerate((("geometry", "geom"), ("full", "ours"))):
-            vals = [s[(t.slug, m)].success if (t.slug, m) in s else 0 for t in tasks]
-            ax.bar(x + i * 0.4, vals, 0.4, label=f"{METHODS[m].title} (ours)")
+            got = [s.get((t.slug, m)) for t in tasks]
+            vals = [g.success if g else 0 for g in got]
+            ax.bar(x + i * 0.4, vals, 0.4, yerr=yerr(vals, [g.n if g else 0 for g in got]), capsize=2,
+                   error_kw={"lw": 0.8}, label=f"{METHODS[m].title} (ours)")
             ax.plot(x + i * 0.4, [t.paper[key] for t in tasks], "k_", markersize=10, mew=2)
         ax.set_xticks(x + 0.2, [t.title for t in tasks], rotation=60, ha="right", fontsize=7)
         ax.set_ylabel("success %")
         ax.set_ylim(0, 105)
-        ax.set_title("Task suite success (bars: ours; black ticks: the paper)")
+        ax.set_title(f"Task suite success, {mode} (bars: ours, 95% Wilson intervals; black ticks: the paper)")
         ax.legend(fontsize=7)
         fig.tight_layout()
-        made.append(out / "table4.png")
+        made.append(out / f"table4{suffix}.png")
         fig.savefig(made[-1], dpi=110)
         plt.close(fig)
     return made
