@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,7 +14,7 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
 from affordkb.sim.mjcf import PartObject
-from affordkb.sim.oracle import oracle_read
+from affordkb.sim.oracle import oracle_read, outside
 from affordkb.sim.params import SimParams, default_params
 from affordkb.sim.scene import SceneLayout
 
@@ -108,12 +109,19 @@ class AffordEnv(ManipulationEnv):
         camera_names: Cameras to keep ready for offscreen rendering (rendered only when asked).
         msaa_samples: Offscreen multisampling. 0 (default) keeps depth and segmentation exact per
             pixel; multisampling blends depth across object edges into points that lie on neither.
+        reward_scale: As robosuite's: the reward is scaled so that its maximum (success) is this; None: unscaled (1).
+        reward_shaping: As robosuite's: short of success the reward is the task's progress in [0, 1), when
+            :meth:`set_success` was given one; otherwise (and by default) the reward is sparse.
         **kwargs: Passed to robosuite's ``ManipulationEnv``.
     """
 
     def __init__(self, layout: SceneLayout, params: SimParams | None = None,
-                 camera_names: tuple[str, ...] = DEFAULT_CAMERAS, msaa_samples: int = 0, **kwargs):
+                 camera_names: tuple[str, ...] = DEFAULT_CAMERAS, msaa_samples: int = 0,
+                 reward_scale: float | None = 1.0, reward_shaping: bool = False, **kwargs):
         self.layout = layout
+        self.reward_scale, self.reward_shaping = reward_scale, reward_shaping
+        self._success: Callable[[AffordEnv], bool] | None = None
+        self._progress: Callable[[AffordEnv], float] | None = None
         self.msaa_samples = msaa_samples
         self.params = params or default_params()
         self.objects: dict[str, PartObject] = {}
@@ -207,11 +215,35 @@ class AffordEnv(ManipulationEnv):
                 self.sim.data.set_joint_qvel(obj.free_joint, np.zeros(6))
         self.sim.forward()
 
+    def set_success(self, success: Callable[[AffordEnv], bool] | None,
+                    progress: Callable[[AffordEnv], float] | None = None) -> None:
+        """The task's success test (and, for shaped rewards, its progress in [0, 1]), each called with this
+        environment; the task layer builds them from a goal (``affordkb.tasks.goals.goal_success``). None: no task,
+        never successful. They persist across resets."""
+        self._success, self._progress = success, progress
+
     def reward(self, action=None) -> float:
-        return 0.0
+        """robosuite's sparse reward: 1 when the task succeeds (:meth:`_check_success`), else 0, or with
+        ``reward_shaping`` the task's progress; scaled so that success earns ``reward_scale``."""
+        reward = 0.0
+        if self._check_success():
+            reward = 1.0
+        elif self.reward_shaping and self._progress is not None:
+            with outside("the judge: the task's progress (the shaped reward)"):
+                reward = min(max(float(self._progress(self)), 0.0), 1.0)
+        if self.reward_scale is not None:
+            reward *= self.reward_scale
+        return reward
 
     def _check_success(self) -> bool:
-        return False
+        """Whether the task set by :meth:`set_success` holds now (False without one).
+
+        The judge reads the simulator's state, in a perceived run too (:mod:`affordkb.sim.oracle`): what it answers
+        is the experimenter's, never an input to the robot's decisions."""
+        if self._success is None:
+            return False
+        with outside("the judge: the task's success (reward, _check_success)"):
+            return bool(self._success(self))
 
     # -- convenience ----------------------------------------------------------------------------------
     @property

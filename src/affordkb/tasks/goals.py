@@ -13,12 +13,17 @@ The predicates are LIBERO's, as :mod:`affordkb.sim.measure` defines them:
   threshold (``measure.is_open`` / ``measure.is_closed``).
 
 Other predicates (LIBERO's TurnOn, Up...) have no measurement here and raise ``ValueError``.
+
+:func:`goal_success` and :func:`goal_progress` make a goal the success test (and shaped reward) of an
+environment (``AffordEnv.set_success``): robosuite's ``reward`` and ``_check_success`` then answer the task.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from affordkb.sim import measure
-from affordkb.tasks.bddl import Atom, TaskSpec, evaluate, goal_atoms
+from affordkb.tasks.bddl import And, Atom, TaskSpec, evaluate, goal_atoms
 
 SUPPORTED = ("on", "in", "open", "close")
 
@@ -83,3 +88,40 @@ def goal_satisfied(env, spec: TaskSpec, names: dict) -> bool:
     """Whether the goal expression (And/Or/Not of atoms) holds now."""
     status = goal_atoms_status(env, spec, names)
     return evaluate(spec.goal, lambda a: status[str(a)])
+
+
+def _measurable(spec: TaskSpec, names: dict) -> None:
+    """Raises, before any step, what :func:`atom_holds` would raise at the first: a predicate or name we lack."""
+    for atom in goal_atoms(spec.goal):
+        if atom.predicate not in SUPPORTED:
+            raise ValueError(f"{atom}: predicate {atom.predicate!r} cannot be measured; "
+                             f"supported: {', '.join(SUPPORTED)}")
+        for name in atom.args:
+            _ref(names, name)
+
+
+def goal_success(spec: TaskSpec, names: dict) -> Callable[[object], bool]:
+    """The goal as an environment's success test, ``success(env) -> bool`` (``AffordEnv.set_success``).
+
+    Raises:
+        ValueError, KeyError: The goal has an atom that cannot be measured, or a name with no sim name.
+    """
+    _measurable(spec, names)
+
+    def success(env) -> bool:
+        return goal_satisfied(env, spec, names)
+
+    return success
+
+
+def goal_progress(spec: TaskSpec, names: dict) -> Callable[[object], float]:
+    """The share of the goal's conjuncts (the children of a top-level And, else the goal itself) that hold now,
+    ``progress(env) -> float`` in [0, 1]: 1 exactly when the goal holds (a shaped reward's ``progress``)."""
+    _measurable(spec, names)
+    parts = spec.goal.children if isinstance(spec.goal, And) else (spec.goal,)
+
+    def progress(env) -> float:
+        status = goal_atoms_status(env, spec, names)
+        return sum(evaluate(p, lambda a: status[str(a)]) for p in parts) / len(parts) if parts else 1.0
+
+    return progress
