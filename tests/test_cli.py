@@ -35,8 +35,8 @@ def test_query_table_and_json(cli_env):
     assert "akb:mug0_handle" in r.stdout and "1 answer(s)" in r.stdout
     r = run("query", "--json", "--scene", KITCHEN, "replan_needed(O, R)", env=cli_env)
     data = json.loads(r.stdout)
-    assert data["answers"][0]["O"] == "https://w3id.org/affordkb#bottle0"
-    assert data["answers"][0]["R"]["functor"] == "risk"
+    assert data["answers"][0]["O"] == {"iri": "https://w3id.org/affordkb#bottle0"}  # the HTTP /query shape
+    assert data["answers"][0]["R"]["functor"] == "risk" and data["count"] == 1
     r = run("query", "--scene", KITCHEN, "grasp_part(pouring, knife0, P)", env=cli_env)
     assert r.returncode == 1 and "false." in r.stdout
 

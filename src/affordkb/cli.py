@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import os
 import shutil
 import sys
@@ -62,29 +62,43 @@ def _open(scene_files: list[str], store_dir: str | None = None, with_engine: boo
     return store, engine, reports
 
 
-def _summary(store, scene: str) -> str:
+def _stats(store, scene: str) -> dict:
+    """What a scene holds: its triples, parts, spatial relations, collision-risk edges and the types of its nodes."""
     from rdflib import RDF
 
     from affordkb.kb.namespace import AKB, shorten
 
     triples = store.triples(scene)
     types = Counter(shorten(str(o)) for _s, p, o in triples if p == RDF.type)
-    parts = sum(1 for _s, p, _o in triples if p == AKB.hasPart)
     risks = types.pop("akb:CollisionRisk", 0)
-    relations = sum(1 for _s, p, _o in triples if p in {AKB.on, AKB["in"], AKB.above, AKB.beside, AKB.inside,
-                                                        AKB.supporting, AKB.alignedWith, AKB.reachableFrom})
-    cats = ", ".join(f"{n} {c}" for c, n in sorted(types.items()))
-    return (f"scene {scene}: {len(triples)} triples; {parts} parts; {relations} spatial relations; "
-            f"{risks} collision-risk edges\n  types: {cats}")
+    spatial = {AKB.on, AKB["in"], AKB.above, AKB.beside, AKB.inside, AKB.supporting, AKB.alignedWith,
+               AKB.reachableFrom}
+    return {"scene": scene, "triples": len(triples), "parts": sum(1 for _s, p, _o in triples if p == AKB.hasPart),
+            "relations": sum(1 for _s, p, _o in triples if p in spatial), "risks": risks,
+            "types": dict(sorted(types.items()))}
 
 
-def _print_answers(answers, as_json: bool) -> None:
+def _summary(store, scene: str) -> str:
+    s = _stats(store, scene)
+    cats = ", ".join(f"{n} {c}" for c, n in s["types"].items())
+    return (f"scene {scene}: {s['triples']} triples; {s['parts']} parts; {s['relations']} spatial relations; "
+            f"{s['risks']} collision-risk edges\n  types: {cats}")
+
+
+def _print_json(args, x) -> None:
+    """What `--json` prints: one JSON document, never NaN or Infinity in it, on the standard output main() kept
+    for it (print() writes to standard error meanwhile: see main)."""
+    from affordkb.kb.answers_json import dumps
+
+    print(dumps(x), file=getattr(args, "json_out", None) or sys.stdout)
+
+
+def _print_answers(answers, args) -> None:
+    from affordkb.kb.answers_json import answers_json
     from affordkb.kb.explain import show
 
-    if as_json:
-        print(json.dumps({"variables": answers.variables,
-                          "answers": [{k: _jsonable(v) for k, v in row.items()} for row in answers.rows],
-                          "more": answers.more}, indent=2))
+    if args.json:
+        _print_json(args, answers_json(answers))  # the HTTP /query response's shape, by the same function
         return
     if not answers.rows:
         print("false.")
@@ -102,30 +116,24 @@ def _print_answers(answers, as_json: bool) -> None:
     print(f"{len(cells)} answer(s){tail}")
 
 
-def _jsonable(v):
-    from rdflib import BNode, Literal, URIRef
-
-    from affordkb.kb.terms import Term
-
-    if isinstance(v, (URIRef, BNode)):
-        return str(v)
-    if isinstance(v, Literal):
-        return {"value": str(v), "datatype": str(v.datatype) if v.datatype else None, "lang": v.language}
-    if isinstance(v, Term):
-        return {"functor": v.name, "args": [_jsonable(a) for a in v.args]}
-    if isinstance(v, list):
-        return [_jsonable(x) for x in v]
-    return v
+def _progress(args, text: str) -> None:
+    """A progress line: on standard output, or on standard error when standard output carries --json."""
+    print(text, file=sys.stderr if getattr(args, "json", False) else sys.stdout, flush=True)
 
 
 # ---------------------------------------------------------------------- commands
 def cmd_load(args) -> int:
     store = _store(args.store)
+    loaded = []
     for f in args.files:
         report = store.load(args.scene or _scene_id(f), path=f, replace=not args.merge)
-        print(f"loaded {f}: {report.added} triples, valid")
-        print(_summary(store, report.scene))
-    if args.store:
+        loaded.append({"file": f, "added": report.added, "valid": True, **_stats(store, report.scene)})
+        if not args.json:
+            print(f"loaded {f}: {report.added} triples, valid")
+            print(_summary(store, report.scene))
+    if args.json:
+        _print_json(args, {"loaded": loaded, "store": args.store})
+    elif args.store:
         print(f"stored in {args.store}")
     store.close()
     return 0
@@ -134,6 +142,9 @@ def cmd_load(args) -> int:
 def cmd_query(args) -> int:
     store, engine, _ = _open(args.scene, store_dir=args.store)
     scene = args.scope or (_scene_id(args.scene[0]) if len(args.scene) == 1 else None)
+    if args.scope and args.scope not in store.scenes():  # a goal scoped to nothing would see no scene at all
+        raise CLIError(f"--in {args.scope}: no such scene; scenes: {', '.join(store.scenes()) or 'none'} "
+                       "(load one with --scene FILE or keep them in --store DIR)")
     goal = args.goal.strip().rstrip(".")
     # A bad goal is the user's error. The engine reports what Prolog refuses (syntax, limits) and what Python
     # cannot read of an answer (an integer past Python's digit limit) as QueryError; the printers' recursion
@@ -150,6 +161,14 @@ def _query(engine, goal: str, scene: str | None, args) -> int:
 
     if args.explain:
         answers = engine.query(f"explain(({goal}), Proof__)", scene=scene, limit=args.limit, time_limit=args.timeout)
+        if args.json:  # the answers as /query gives them, and beside them each answer's proof term
+            from affordkb.kb.answers_json import answers_json, json_value
+            from affordkb.kb.engine import Answers
+
+            proofs = [row.pop("Proof__") for row in answers.rows]
+            shown = Answers([v for v in answers.variables if v != "Proof__"], answers.rows, answers.more)
+            _print_json(args, {**answers_json(shown), "proofs": [json_value(p) for p in proofs]})
+            return 0 if answers.rows else 1
         for i, row in enumerate(answers.rows, 1):
             proof = row.pop("Proof__")
             print(f"answer {i}: " + (", ".join(f"{k} = {_show(v)}" for k, v in row.items()) or "true"))
@@ -158,7 +177,7 @@ def _query(engine, goal: str, scene: str | None, args) -> int:
             print("false.")
         return 0 if answers.rows else 1
     answers = engine.query(goal, scene=scene, limit=args.limit, time_limit=args.timeout)
-    _print_answers(answers, args.json)
+    _print_answers(answers, args)
     return 0 if answers.rows else 1
 
 
@@ -177,7 +196,7 @@ def cmd_export(args) -> int:
             store.load(scene, path=item, replace=True)
         else:
             scene = item
-            if not store.has_scene(scene):
+            if scene not in store.scenes():  # not has_scene(): a path such as /x.ttl is no scene id to ask for
                 known = ", ".join(store.scenes()) or "none"
                 raise CLIError(f"no scene {scene!r} (and no such file); scenes in the store: {known}")
         out.append(store.export(scene, args.format))
@@ -217,8 +236,16 @@ def cmd_demo(args) -> int:
         from affordkb.demo import run_demo
 
         return run_demo(args.instruction, scene=args.scene, seed=args.seed, out_dir=args.out,
-                        execute=not args.no_execute, encoder=args.encoder, perception=args.perception)
+                        execute=not args.no_execute, encoder=args.encoder, perception=args.perception,
+                        video=args.video)
     return kb_demo()
+
+
+def _mp4(path: str) -> str:
+    """`demo --video`'s argument: an .mp4 file (ffmpeg picks the container by the suffix)."""
+    if not path.lower().endswith(".mp4"):
+        raise argparse.ArgumentTypeError(f"a video is an .mp4 file, not {path!r}")
+    return path
 
 
 def kb_demo() -> int:
@@ -264,18 +291,37 @@ def cmd_scene(args) -> int:
         raise CLIError(f"no built-in scene {unknown[0]!r}; scenes: {', '.join(SCENES)}, or all")
     kb = knowledge_graph()
     builder = SceneGraphBuilder(kb, detector=args.detector, encoder=args.encoder, robot_base=ROBOT_BASE)
-    print(f"perception: detector {builder.detector.name}, grounding encoder {builder.grounder.encoder_name}")
+    _progress(args, f"perception: detector {builder.detector.name}, grounding encoder {builder.grounder.encoder_name}")
     store, engine, _ = _open([])
-    rows = []
+    rows, done = [], []
     for name in names:
         p = Pipeline(name, seed=args.seed, engine=engine, store=store, camera=args.camera, size=args.size,
                      builder=builder, perception=args.perception)
         layout = p.layout
-        print(f"scene {name}: settling {len(layout.models)} objects and rendering {args.camera} ...", flush=True)
+        _progress(args, f"scene {name}: settling {len(layout.models)} objects and rendering {args.camera} ...")
         p.reset()
         graph = p.perceive(target=args.target or p.target)
         added, _removed = p.written
         rows.append((name, len(layout.models), len(graph.objects), graph.triplets(), added))
+        wrote = []
+        if args.show:
+            from affordkb.perception.draw import draw
+
+            out = Path(args.show)
+            if len(names) > 1:
+                out = out.with_name(f"{out.stem}-{name}{out.suffix or '.png'}")
+            draw(p.frame, graph, out, title=f"{name}: {len(graph.objects)} objects, {graph.triplets()} triplets")
+            wrote.append(str(out))
+        if args.ttl:
+            Path(args.ttl).write_text(store.export(name))
+            wrote.append(args.ttl)
+        done.append({"scene": name, "seed": args.seed, "camera": args.camera, "perception": args.perception,
+                     "objects_in_scene": len(layout.models), "detected": len(graph.objects),
+                     "triplets": graph.triplets(), "rdf_triples": added, "graph": _graph_json(graph),
+                     "risk_edges": [{"source": e.source, "target": e.target, "risk": e.risk, "distance": e.distance,
+                                     "trajectory": e.trajectory} for e in graph.risks], "wrote": wrote})
+        if args.json:
+            continue
         print(f"\nscene {name} (seed {args.seed}, camera {args.camera}): {len(graph.objects)} objects detected "
               f"of {len(layout.models)}, {graph.triplets()} scene-graph triplets, {added} RDF triples written")
         for a, prop, b in graph.relations:
@@ -284,22 +330,34 @@ def cmd_scene(args) -> int:
         for e in sorted(graph.risks, key=lambda e: -e.risk):
             print(f"  risk {e.source} -> {e.target}: {e.risk:.3f} (d = {e.distance * 100:.1f} cm"
                   f"{', on the path' if e.trajectory else ''})")
-        if args.show:
-            from affordkb.perception.draw import draw
-
-            out = Path(args.show)
-            if len(names) > 1:
-                out = out.with_name(f"{out.stem}-{name}{out.suffix or '.png'}")
-            draw(p.frame, graph, out, title=f"{name}: {len(graph.objects)} objects, {graph.triplets()} triplets")
-            print(f"  wrote {out}")
-        if args.ttl:
-            Path(args.ttl).write_text(store.export(name))
-            print(f"  wrote {args.ttl}")
-    if len(rows) > 1:
+        for f in wrote:
+            print(f"  wrote {f}")
+    if args.json:
+        _print_json(args, {"detector": builder.detector.name, "encoder": builder.grounder.encoder_name, "scenes": done})
+    elif len(rows) > 1:
         print("\nscene            objects in scene  detected  triplets  RDF triples")
         for name, n, d, t, a in rows:
             print(f"{name:16} {n:16d} {d:9d} {t:9d} {a:12d}")
     return 0
+
+
+def _graph_json(graph) -> dict:
+    """A scene graph in the JSON POST /scenes takes (api.models.SceneGraphIn): what `scene --json` prints."""
+    def local(iri) -> str:
+        return str(iri).rsplit("#", 1)[-1]
+
+    objects = []
+    for o in graph.objects:
+        com = None if o.centre_of_mass is None else (o.centre_of_mass - o.position).tolist()  # object frame, as RDF
+        objects.append({"name": o.name, "category": local(o.category),
+                        "parts": [{"name": q.name, "category": local(q.cls)} for q in o.parts],
+                        "confidence": round(float(o.confidence), 3), "position": o.position.tolist(),
+                        "dimensions": o.extent.tolist(), "centre_of_mass": com,
+                        "mass": None if o.mass is None else float(o.mass)})
+    return {"objects": objects, "relations": [[a, local(prop), b] for a, prop, b in graph.relations],
+            "affordances": [[a.subject, local(a.affordance)] for a in graph.written_affordances],
+            "risks": [{"source": e.source, "target": e.target, "risk": round(e.risk, 3), "time": float(graph.time)}
+                      for e in graph.risks], "held": graph.held}
 
 
 def cmd_plan(args) -> int:
@@ -315,7 +373,7 @@ def cmd_plan(args) -> int:
             raise CLIError(f"no built-in scene {args.scene!r}; scenes: {', '.join(SCENES)}")
         p = Pipeline(args.scene, seed=args.seed, encoder=args.encoder, perception=args.perception)
         obj = args.object or p.target
-        print(f"scene {args.scene} (seed {args.seed}): settling, rendering, perceiving ...", flush=True)
+        _progress(args, f"scene {args.scene} (seed {args.seed}): settling, rendering, perceiving ...")
         p.reset()
         graph = p.perceive()
         names = sorted(o.name for o in graph.objects)
@@ -327,7 +385,7 @@ def cmd_plan(args) -> int:
     except ValueError as e:  # an unknown task or method, named with the known ones
         raise CLIError(str(e)) from None
     if args.json:
-        print(json.dumps(plan.to_dict(top=args.top), indent=2))
+        _print_json(args, plan.to_dict(top=args.top))
     else:
         print(plan.summary(top=args.top))
         print(f"sampling + scoring + collision checks {plan.timings['sample_score_check']:.0f} ms, "
@@ -339,11 +397,11 @@ def cmd_plan(args) -> int:
                 print(f"  ... {len(lines) - 25} more lines (--explain prints them all)")
     if args.graspnet:
         np.save(args.graspnet, plan.to_graspnet())
-        print(f"wrote {args.graspnet} ({len(plan.ranked)} rows of graspnetAPI's 17 floats)")
+        _progress(args, f"wrote {args.graspnet} ({len(plan.ranked)} rows of graspnetAPI's 17 floats)")
     if args.show:
         from affordkb.grasp.draw import draw_grasps
 
-        print(f"wrote {draw_grasps(plan, target, args.show, top=args.top)}")
+        _progress(args, f"wrote {draw_grasps(plan, target, args.show, top=args.top)}")
     return 0 if plan.ranked else 1
 
 
@@ -374,8 +432,8 @@ def _perceive_frame_file(args):
             raise CLIError(f"--frame {args.frame} has no segmentation (instance_ids) and the owlv2 detector that "
                            f"finds objects without it is unavailable: {e}") from None
     p = PerceivedScene("frame", encoder=args.encoder)  # an in-memory store of its own
-    print(f"frame {args.frame} ({frame.shape[1]} x {frame.shape[0]}, camera {frame.camera or '?'}): perceiving ...",
-          flush=True)
+    _progress(args, f"frame {args.frame} ({frame.shape[1]} x {frame.shape[0]}, camera {frame.camera or '?'}): "
+              "perceiving ...")
     try:
         graph = p.perceive_frame(frame, detector=detector)
         names = sorted(o.name for o in graph.objects)
@@ -482,6 +540,19 @@ EPILOG = """examples:
   affordkb query --scene examples/kitchen.ttl "grasp_part(pouring, mug0, P)"
   affordkb repl --scene examples/kitchen.ttl
   affordkb export --format json-ld examples/kitchen.ttl
+
+exit status, every command:
+  0  answered: the goal is true, the plan has an acceptable grasp, the pose was found, the work is done
+  1  no answer: the goal is false, no grasp is acceptable, the pose is lost; `run`: a trial ended in an
+     error (standard error says how many)
+  2  your error, named in one line on standard error: a bad argument, a bad goal (a syntax error in it,
+     an unknown task, scene, method or object), a missing or invalid file
+  3  an internal error (a bug): one line on standard error; `affordkb --debug COMMAND ...` shows the traceback
+
+--json (load, query, plan, scene, run and run --list, pose, pose-eval) prints one JSON document on standard
+output and progress on standard error. Answers have the shape HTTP's /query gives: {"variables", "answers",
+"count", "more"}, an IRI as {"iri": ...}, a literal as {"literal", "datatype", "lang"}, a compound term as
+{"functor", "args"}. JSON has no NaN or Infinity: a non-finite number is the string "nan", "inf" or "-inf".
 """
 
 
@@ -511,6 +582,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="only the knowledge base: sample grasp questions on examples/kitchen.ttl")
     sp.add_argument("--perception", default="perceived", choices=["perceived", "oracle"],
                     help=PERCEPTION_HELP)
+    sp.add_argument("--video", metavar="FILE.mp4", type=_mp4,
+                    help="record the Panda's pick into this MP4 (the agent camera, with the grasp and the monitor's "
+                         "triggers); default none, and nothing is rendered for it")
 
     sp = add("load", "validate RDF files against the shapes, load them and print a summary", cmd_load,
              "affordkb load examples/kitchen.ttl --store ~/.affordkb/store")
@@ -518,6 +592,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--store", metavar="DIR", help="keep the scenes on disk here (Oxigraph); default: in memory")
     sp.add_argument("--scene", metavar="ID", help="load into this scene id (default: each file's base name)")
     sp.add_argument("--merge", action="store_true", help="add to the scene instead of replacing it")
+    sp.add_argument("--json", action="store_true", help="print what was loaded as JSON")
 
     sp = add("query", "prove a Prolog goal over the knowledge base and print its answers", cmd_query,
              'affordkb query --scene examples/kitchen.ttl "grasp_part(pouring, mug0, P)"')
@@ -528,7 +603,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="load this scene file first (repeatable); one file scopes the goal to it")
     sp.add_argument("--store", metavar="DIR", help="also use the scenes kept in this on-disk store")
     sp.add_argument("--in", dest="scope", metavar="ID", help="scope the goal to this scene id")
-    sp.add_argument("--json", action="store_true", help="print the answers as JSON")
+    sp.add_argument("--json", action="store_true", help="print the answers as JSON, as the HTTP /query answers them "
+                    "({\"variables\", \"answers\", \"count\", \"more\"}, an IRI as {\"iri\": ...}); with "
+                    "--explain also \"proofs\"")
     sp.add_argument("--explain", action="store_true", help="print the proof of each answer")
     sp.add_argument("--limit", type=positive_int, default=100,
                     help="at most this many answers, 1 or more (default 100)")
@@ -552,6 +629,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="grounding encoder (default auto: the sentence model when installed)")
     sp.add_argument("--show", metavar="PNG", help="write a picture: boxes, labels, relations, risk, and the graph")
     sp.add_argument("--ttl", metavar="FILE", help="write the scene graph as Turtle")
+    sp.add_argument("--json", action="store_true", help="print each scene graph as JSON (the shape POST /scenes "
+                    "takes, under 'graph'); progress goes to standard error")
     sp.add_argument("--perception", default="perceived", choices=["perceived", "oracle"],
                     help=PERCEPTION_HELP)
 
@@ -568,7 +647,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "at the grasp; collision: s_geom and the approach/lift path; com: eq. 3 and a static check")
     sp.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     sp.add_argument("--top", type=int, default=5, help="grasps to print and draw (default 5)")
-    sp.add_argument("--json", action="store_true", help="print the plan as JSON")
+    sp.add_argument("--json", action="store_true", help="print the plan as JSON (as POST /scenes/ID/plan answers); "
+                    "progress goes to standard error")
     sp.add_argument("--explain", action="store_true", help="print the whole proof")
     sp.add_argument("--graspnet", metavar="NPY", help="save the ranked grasps as graspnetAPI rows (N x 17)")
     sp.add_argument("--show", metavar="PNG", help="draw the top grasps on the object")
@@ -631,8 +711,13 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
     args = build_parser().parse_args(argv)
+    quiet = contextlib.nullcontext()
+    if getattr(args, "json", False):  # standard output carries the JSON alone; progress and a library's
+        args.json_out = sys.stdout     # chatter (robosuite prints warnings at import) go to standard error
+        quiet = contextlib.redirect_stdout(sys.stderr)
     try:
-        return args.func(args)
+        with quiet:
+            return args.func(args)
     except (KBError, CLIError, PoseError, FileNotFoundError, LookupError) as e:
         print(f"affordkb {args.command}: error: {e}", file=sys.stderr)
         return USER_ERROR

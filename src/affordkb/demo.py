@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from datetime import datetime
 from pathlib import Path
 
@@ -15,9 +17,45 @@ def step(n: int, text: str) -> None:
     print(f"\n[{n}] {text}", flush=True)
 
 
+@contextmanager
+def recording(pipe, path: str | Path | None, caption: Callable[[], str] = lambda: "") -> Iterator:
+    """Records the control steps of `pipe`'s scene in the block into the MP4 `path` (None: nothing is recorded,
+    nothing rendered; yields None). The plans the pipeline makes and the monitors it makes in the block are shown
+    (a plan made before the block: :meth:`~affordkb.sim.video.Recorder.planned`); the last frame holds
+    `caption()`. See :mod:`affordkb.sim.video`."""
+    if path is None:
+        yield None
+        return
+    from affordkb.sim.video import Recorder
+
+    if pipe.env is None:
+        pipe.reset()
+    rec = Recorder(pipe.env, path, camera=pipe.camera)
+    make_monitor, plan = pipe.monitor, pipe.plan
+
+    def planned(*args, **kwargs):
+        out = plan(*args, **kwargs)
+        rec.planned(out[0])
+        return out
+
+    # The executive asks the pipeline for its monitors and replans: the recorder sees both, for this block only.
+    pipe.monitor = lambda *args, **kwargs: rec.watch(make_monitor(*args, **kwargs))
+    pipe.plan = planned
+    done = False
+    try:
+        yield rec
+        done = True
+    finally:
+        del pipe.monitor, pipe.plan
+        # After an exception the video ends at its last frame: a render now could hide what went wrong.
+        rec.close(caption() if done else "", last_frame=done)
+
+
 def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", seed: int = 0,
              out_dir: str | Path = "runs", execute: bool = True, encoder: str = "auto",
-             perception: str = "perceived") -> int:
+             perception: str = "perceived", video: str | Path | None = None) -> int:
+    """The main job, printed step by step into a run folder; `video` is an MP4 file to record the Panda's pick
+    into (None: none). 0 when the pick holds (or nothing was executed), else 1."""
     t_start = time.perf_counter()
     from affordkb.grasp.draw import draw_grasps
     from affordkb.perception.draw import draw
@@ -71,7 +109,12 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     result = None
     if execute:
         step(6, "execution: the Panda picks with the ranked grasps until one holds")
-        result = p.execute(plan)
+        with recording(p, video, lambda: "success" if result.success else f"failed: {result.reason}") as rec:
+            if rec is not None:
+                rec.planned(plan)
+            result = p.execute(plan)
+        if rec is not None:
+            print(f"  video {video}: {rec.frames} frames at {rec.fps:g} per second, {rec.p.width}x{rec.p.height}")
         for line in result.log:
             print(f"  {line}")
         if result.success:
@@ -80,6 +123,8 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
         else:
             print(f"  failed: {result.reason}")
         (run / "outcome.json").write_text(json.dumps(result.__dict__, indent=2, default=str))
+    elif video is not None:
+        print(f"\nno video: nothing was executed (--no-execute), so {video} was not written")
     print(f"\ndone in {time.perf_counter() - t_start:.0f} s; wrote {', '.join(sorted(f.name for f in run.iterdir()))} "
           f"in {run}")
     return 0 if (result is None or result.success) else 1

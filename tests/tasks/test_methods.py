@@ -46,29 +46,27 @@ def test_a_method_planning_as_an_unknown_one_is_refused(tmp_path):
 
 @pytest.mark.skipif(not RECORDED, reason="no recorded trial rows in docs/results")
 @pytest.mark.parametrize("recorded", RECORDED, ids=lambda p: p.name)
-def test_recorded_runs_report_and_are_never_mixed_into_a_new_run(recorded, tmp_path):
-    """The recorded rows predate the perception mode and contact settings in a trial's key: they were oracle runs
-    under contact settings nobody recorded. They still make a report, but a run started now takes none of them
-    as done, in either mode: it would mix two experiments in one table."""
+def test_recorded_runs_report_and_resume_only_under_their_own_settings(recorded, tmp_path):
+    """Recorded rows make a report. A run started now takes a recorded row as done only when the row says which
+    perception mode and contact settings made it and those are today's: rows from before they were recorded (oracle
+    runs under settings nobody wrote down) or under other settings would mix two experiments in one table."""
     with gzip.open(recorded, "rt") as f:
         rows = [json.loads(line) for line in f if line.strip()]
     names = {r["method"] for r in rows}
     assert names <= set(METHODS), names - set(METHODS)
     (tmp_path / runner.RESULTS).write_text("".join(json.dumps(r) + "\n" for r in rows))
     done = {runner.row_key(r) for r in runner.load_results(tmp_path)}
-    first = rows[0]
-    run_seed = next(s for s in range(1000) if runner.trial_seed(s, first["task"], first["trial"]) == first["seed"])
-    trials = runner.plan_trials([first["task"]], resolve_methods([first["method"]]), first["trial"] + 1, run_seed,
-                                tuple(first.get("disturb", ())), perception=("perceived", "oracle"))
-    assert trials and not any(t.key in done for t in trials)
-    # A row written now, with its mode and contact settings, is found again: the run resumes.
-    t = trials[-1]
-    row = dict(first, task=t.task, method=t.method, trial=t.trial, seed=t.seed, perception=t.perception,
-               contact=runner.contact_settings())
-    assert runner.row_key(row) == t.key
+    for first in (rows[0], rows[-1]):
+        run_seed = next(s for s in range(1000) if runner.trial_seed(s, first["task"], first["trial"]) == first["seed"])
+        trials = runner.plan_trials([first["task"]], resolve_methods([first["method"]]), first["trial"] + 1,
+                                    run_seed, tuple(first.get("disturb", ())), perception=("perceived", "oracle"))
+        mine = [t for t in trials if (t.trial, t.method) == (first["trial"], first["method"])]
+        same = first.get("contact") == runner.contact_settings() and "perception" in first
+        assert {t.perception for t in mine if t.key in done} == ({first["perception"]} if same else set())
     text = report.markdown(rows)
     assert all(METHODS[m].title in text for m in names)
-    assert "perception: oracle" in text
+    assert all(f"perception: {m}" in text or f"## Perception: {m}" in text
+               for m in {r.get("perception", "oracle") for r in rows})
 
 
 @pytest.mark.slow

@@ -1,8 +1,10 @@
 """Panda skills over OSC_POSE with absolute world-frame poses at the control rate (20 Hz).
 
 Every skill returns an :class:`Outcome` and calls the optional step callback after each control step
-(the execution monitor hooks in there; a callback that returns True stops the skill). Poses are of
-robosuite's grip site: the approach axis is the site's z axis, the fingers close along its x axis.
+(the execution monitor hooks in there; a callback that returns True stops the skill). An environment's step
+hook (:func:`set_step_hook`: a video recorder) is told of every control step of every Skills on it, after the
+callback, and only observes. Poses are of robosuite's grip site: the approach axis is the site's z axis, the
+fingers close along its x axis.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -96,6 +99,34 @@ class Outcome:
 StepCallback = Callable[["Skills", str], bool | None]
 
 
+@dataclass(frozen=True)
+class StepStatus:
+    """What a step hook is told after each control step.
+
+    Attributes:
+        skill: The skill running (the phase: "pregrasp", "approach", "close", "lift", "retreat", ...).
+        step: Control steps of this Skills so far.
+        stopped: The step callback asked to stop (the monitor's trigger, a grasp lost in a carry).
+        grasp: The grasp the running pick goes for (None outside a pick).
+    """
+
+    skill: str
+    step: int
+    stopped: bool
+    grasp: Pose | None = None
+
+
+StepHook = Callable[[Any, StepStatus], None]
+
+
+def set_step_hook(env, hook: StepHook | None) -> None:
+    """Every Skills on ``env`` calls ``hook(env, status)`` after each control step, after its callback (None: no
+    hook). On the environment, not on one Skills: the executive and the task runner make several. A hook only
+    observes: it acts on nothing, stops nothing, and reads only what the robot may (:mod:`affordkb.sim.oracle`;
+    rendering a frame is allowed)."""
+    env.step_hook = hook
+
+
 def _rotvec(rot: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(rot).as_rotvec()
 
@@ -128,6 +159,7 @@ class Skills:
         self.sp = skill_params or env.params.skills
         self.steps = 0
         self.grip = OPEN
+        self.grasp: Pose | None = None  # the grasp the running pick goes for, for the step hook
         self._ctrl = env.robots[0].composite_controller.part_controllers["right"]
         self._site = env.sim.model.site_name2id(self._ctrl.ref_name)
         self._cmd = self.current_pose()
@@ -173,7 +205,15 @@ class Skills:
         action[6] = self.grip
         self.env.step(action)
         self.steps += 1
-        return bool(self.callback(self, skill)) if self.callback is not None else False
+        return self._after_step(skill)
+
+    def _after_step(self, skill: str) -> bool:
+        """The step callback, then the environment's step hook; True when the callback asks to stop."""
+        stop = bool(self.callback(self, skill)) if self.callback is not None else False
+        hook = getattr(self.env, "step_hook", None)
+        if hook is not None:
+            hook(self.env, StepStatus(skill, self.steps, stop, self.grasp))
+        return stop
 
     def _errors(self, target: Pose) -> tuple[float, float]:
         cur = self.current_pose()
@@ -241,7 +281,7 @@ class Skills:
 
         def on_step() -> bool:
             self.steps += 1
-            stop = bool(self.callback(self, skill)) if self.callback is not None else False
+            stop = self._after_step(skill)
             aborted["flag"] = stop
             return stop
 
@@ -493,7 +533,13 @@ class Skills:
                 is more than ``plan_arm_tilt_deg`` (45 degrees) from straight down (the home configuration
                 cannot rotate there).
         """
-        grasp = self.nearest(grasp)
+        self.grasp = grasp = self.nearest(grasp)
+        try:
+            return self._pick(obj, grasp, lift_height, plan_arm)
+        finally:
+            self.grasp = None
+
+    def _pick(self, obj: str, grasp: Pose, lift_height: float | None, plan_arm: bool | None) -> Outcome:
         if plan_arm is None:
             tilt = np.radians(self.sp.plan_arm_tilt_deg)
             plan_arm = float(grasp.approach @ np.array([0.0, 0.0, -1.0])) < np.cos(tilt)

@@ -57,9 +57,17 @@ def add_parser(sub) -> None:
                     help="results and report go here (default runs/tasks)")
     sp.add_argument("--report-only", action="store_true", help="only rebuild the report from OUT/trials.jsonl")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument("--video", metavar="DIR",
+                    help="write a rollout video (MP4, the agent camera with the grasp and the monitor's triggers) "
+                         "of each failed trial into DIR as TASK-METHOD-TRIAL.mp4 (-MODE too when the run has both "
+                         "perception modes); default none, and nothing is rendered")
+    sp.add_argument("--video-all", action="store_true", help="with --video: keep a video of every trial")
+    sp.add_argument("--json", action="store_true", help="print the summary rows (per perception mode, task and "
+                    "method, and 'all' tasks per method) as JSON instead of the Markdown report, which is written "
+                    "all the same; with --list, the tasks, methods and disturbances")
 
 
-def _list() -> int:
+def _list(args) -> int:
     import dataclasses
 
     from affordkb.execution.disturbances import DISTURBANCES
@@ -67,6 +75,18 @@ def _list() -> int:
     from affordkb.tasks.params import trial_params
     from affordkb.tasks.suite import SUITE
 
+    settings = trial_params().disturb
+    if args.json:
+        from affordkb.kb.answers_json import dumps
+
+        print(dumps({
+            "tasks": [{"slug": t.slug, "title": t.title, "reasoning": bool(t.reasoning)} for t in SUITE.values()],
+            "methods": [{"name": m.name, "title": m.title, "planner": m.planner, "monitor": bool(m.monitor)}
+                        for m in METHODS.values()],
+            "disturbances": [{"name": d.name, "description": d.description,
+                              "settings": dataclasses.asdict(settings[d.name])} for d in DISTURBANCES.values()]}),
+              file=getattr(args, "json_out", None) or sys.stdout)  # main() sends print() to stderr meanwhile
+        return 0
     print("tasks:")
     for t in SUITE.values():
         print(f"  {t.slug:28s} {t.title}{'  (reasoning)' if t.reasoning else ''}")
@@ -74,7 +94,6 @@ def _list() -> int:
     for m in METHODS.values():
         print(f"  {m.name:28s} {m.title} (planner {m.planner}, monitor {'on' if m.monitor else 'off'})")
     print("disturbances (--disturb):")
-    settings = trial_params().disturb
     for d in DISTURBANCES.values():
         sizes = ", ".join(f"{k} {v}" for k, v in dataclasses.asdict(settings[d.name]).items())
         print(f"  {d.name:28s} {d.description} ({sizes})")
@@ -97,7 +116,7 @@ def _run(args) -> int:
     from affordkb.tasks.suite import resolve_tasks
 
     if args.list:
-        return _list()
+        return _list(args)
     out = Path(args.out)
     command = "affordkb " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "affordkb run"
     if args.report_only:
@@ -109,6 +128,12 @@ def _run(args) -> int:
             raise ValueError("name the tasks to run: 'suite' or task slugs (see `affordkb run --list`)")
         if args.trials < 1 or args.workers < 1:
             raise ValueError("--trials and --workers must be at least 1")
+        if args.video_all and not args.video:
+            raise ValueError("--video-all keeps every trial's video: it needs --video DIR")
+        if args.video:
+            from affordkb.sim.video import require_writer
+
+            require_writer()
         tasks = [t.slug for t in resolve_tasks(args.tasks)]
         methods = resolve_methods(args.method or ["geometry,full"], args.ablate)
         disturb = tuple(d.strip() for d in args.disturb.split(",") if d.strip())
@@ -124,7 +149,8 @@ def _run(args) -> int:
               f"{f' x {len(modes)} perception modes' if len(modes) > 1 else ''}, perception {','.join(modes)}), "
               f"{before} already in {out / runner.RESULTS}, {args.workers} workers", file=sys.stderr)
         t0 = time.perf_counter()
-        runner.run(trials, out, workers=args.workers, progress=not args.quiet)
+        videos = runner.Videos(args.video, args.video_all, name_mode=len(modes) > 1) if args.video else None
+        runner.run(trials, out, workers=args.workers, progress=not args.quiet, videos=videos)
         took = time.perf_counter() - t0
         print(f"affordkb run: {len(trials) - before} trials in {took:.0f} s", file=sys.stderr)
         with open(out / "commands.txt", "a", encoding="utf-8") as f:  # what made the rows, for the report
@@ -133,9 +159,37 @@ def _run(args) -> int:
     rows = runner.latest_rows(rows)
     history = (out / "commands.txt").read_text().splitlines() if (out / "commands.txt").exists() else []
     files = report.write_report(rows, out, "\n".join(history) or command)
-    print(report.markdown(rows, command))
+    errors = [r for r in rows if r.get("error")]
+    if args.json:
+        from affordkb.kb.answers_json import dumps
+
+        print(dumps({"trials": len(rows), "errors": len(errors), "summary": _summary_rows(rows),
+                     "report": [str(f) for f in files]}), file=getattr(args, "json_out", None) or sys.stdout)
+    else:
+        print(report.markdown(rows, command))
     print("wrote " + ", ".join(str(f) for f in files), file=sys.stderr)
+    if errors:  # the run answered, but not for every trial: exit 1, as a goal that failed
+        last = errors[-1]["error"]
+        print(f"affordkb run: {len(errors)} of {len(rows)} trials ended in an error (the 'error' field of their rows "
+              f"in {out / runner.RESULTS}; the report counts them as failures); the last: {last}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _summary_rows(rows: list[dict]) -> list[dict]:
+    """What `run --json` prints: the Summary of each (perception mode, task, method), then of each method over
+    all its tasks (task "all"), as the report's tables count them."""
+    import dataclasses
+
+    from affordkb.tasks.metrics import overall, summarize
+
+    out = []
+    for mode in sorted({r.get("perception", "oracle") for r in rows}, key=lambda m: m != "perceived"):
+        mine = [r for r in rows if r.get("perception", "oracle") == mode]
+        summaries = list(summarize(mine).values())
+        summaries += [overall(mine, m) for m in dict.fromkeys(r["method"] for r in mine)]
+        out += [{"perception": mode, **dataclasses.asdict(x)} for x in summaries]
+    return out
 
 
 def _check_disturb(disturb: tuple[str, ...]) -> None:

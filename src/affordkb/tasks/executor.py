@@ -10,6 +10,7 @@ import time
 import traceback
 from collections import Counter
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from affordkb.sim.oracle import outside
 from affordkb.tasks.methods import METHODS, Method
@@ -89,11 +90,13 @@ def error_row(trial: Trial, e: BaseException) -> dict:
             "error": tb, "seconds": 0.0}
 
 
-def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
-    """Runs one trial and returns its row (every field is a plain JSON value)."""
+def run_trial(trial: Trial, ctx: WorkerContext, video: str | Path | None = None) -> dict:
+    """Runs one trial and returns its row (every field is a plain JSON value); `video`: an MP4 file to record
+    the trial's control steps into (None: nothing rendered for it)."""
+    from affordkb.demo import recording
     from affordkb.pipeline import Pipeline
     from affordkb.sim import measure
-    from affordkb.tasks.goals import goal_atoms_status
+    from affordkb.tasks.goals import goal_atoms_status, goal_progress, goal_success
     from affordkb.tasks.scenes import layout_from_spec
     from affordkb.tasks.suite import SUITE, load_task
 
@@ -108,8 +111,11 @@ def run_trial(trial: Trial, ctx: WorkerContext) -> dict:
     log = TrialLog()
     try:
         pipe.reset()
+        # robosuite's reward and _check_success answer the goal (the judge's, never read by the robot's decisions).
+        pipe.env.set_success(goal_success(spec, ts.names), goal_progress(spec, ts.names))
         watch = log.watch = measure.DisplacementMonitor(pipe.env, exclude=tuple(_moved_objects(spec, ts)))
-        _episode(pipe, spec, ts, method, trial, log)
+        with recording(pipe, video, caption=lambda: "; ".join(log.reasons) or "episode over"):
+            _episode(pipe, spec, ts, method, trial, log)
         with outside("the judge: the goal"):
             status = goal_atoms_status(pipe.env, spec, ts.names)
         displaced = watch.displaced()

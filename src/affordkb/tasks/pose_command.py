@@ -8,7 +8,6 @@ simulator's pose, which only the report reads. `pose-eval` prints Table II on re
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -93,7 +92,9 @@ def cmd_pose(args) -> int:
         print(f"affordkb pose: lost: {e}", file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps(out, indent=2))
+        from affordkb.kb.answers_json import dumps
+
+        print(dumps(out), file=getattr(args, "json_out", None) or sys.stdout)  # main() sends print() to stderr
     return 0
 
 
@@ -323,7 +324,10 @@ def cmd_pose_eval(args) -> int:
     rows = pose_table(cats, args.seed, params, progress=lambda i, c: print(
         f"  [{i}/{len(cats)}] {c} ({time.time() - t0:.0f} s)", file=sys.stderr, flush=True))
     if args.json:
-        print(json.dumps({"rows": rows, "summary": summary(rows), "paper": PAPER}, indent=2))
+        from affordkb.kb.answers_json import dumps
+
+        print(dumps({"rows": rows, "summary": summary(rows), "paper": PAPER}),
+              file=getattr(args, "json_out", None) or sys.stdout)
         return 0
     print(f"{'object':12s} {'variant':18s} {'ADD-S AUC':>9s} {'ADD AUC':>8s} {'AR':>6s} {'fps':>6s} {'no pose':>7s}")
     for r in rows:

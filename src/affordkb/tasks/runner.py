@@ -42,6 +42,36 @@ class Trial:
         return (self.task, self.method, self.trial, self.seed, self.disturb, self.perception, contact_settings())
 
 
+@dataclass(frozen=True)
+class Videos:
+    """Which trials of a run keep a rollout video, and where (not part of a trial's key: a video changes nothing a
+    trial does). Each trial is recorded into a hidden file in `folder`, kept as ``TASK-METHOD-TRIAL.mp4``
+    (``TASK-METHOD-TRIAL-MODE.mp4`` when the run has both perception modes) when it failed, or with `every_trial`."""
+
+    folder: str
+    every_trial: bool = False
+    name_mode: bool = False
+
+    def recording(self, trial: Trial) -> Path:
+        """Where the trial is recorded while it runs."""
+        return Path(self.folder) / f".{self.name(trial)}.recording.mp4"
+
+    def name(self, trial: Trial) -> str:
+        return f"{trial.task}-{trial.method}-{trial.trial}" + (f"-{trial.perception}" if self.name_mode else "")
+
+    def finish(self, trial: Trial, failed: bool) -> Path | None:
+        """Keeps the trial's video (failed, or every trial asked for) under its name, else deletes it; the kept one."""
+        part = self.recording(trial)
+        if not part.exists():
+            return None
+        if failed or self.every_trial:
+            kept = part.with_name(f"{self.name(trial)}.mp4")
+            os.replace(part, kept)
+            return kept
+        part.unlink()
+        return None
+
+
 def trial_seed(run_seed: int, task: str, trial: int) -> int:
     """A seed that depends on the run seed, the task and the trial number, not on the method."""
     return zlib.crc32(f"{run_seed}:{task}:{trial}".encode()) & 0x7FFFFFFF
@@ -182,21 +212,26 @@ def _init_worker() -> None:
     limit_threads()  # again: the context loaded torch
 
 
-def run_trial_in_worker(trial: Trial) -> dict:
+def run_trial_in_worker(trial: Trial, videos: Videos | None = None) -> dict:
     """Runs one trial in this process; an exception becomes a failed trial that names it."""
     from affordkb.tasks.executor import error_row, run_trial
 
     if _context is None:
         _init_worker()
     try:
-        return run_trial(trial, _context)
+        row = run_trial(trial, _context, videos.recording(trial) if videos is not None else None)
     except Exception as e:  # a trial that breaks must not end the run; its row says what broke
-        return error_row(trial, e)
+        row = error_row(trial, e)
+    if videos is not None:
+        videos.finish(trial, failed=not row["success"])
+    return row
 
 
 # -- the run ------------------------------------------------------------------------------------------------------
-def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True) -> list[dict]:
-    """Runs the trials not yet in OUT and returns every row for them (old and new)."""
+def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
+        videos: Videos | None = None) -> list[dict]:
+    """Runs the trials not yet in OUT and returns every row for them (old and new); `videos`: which of them keep
+    a rollout video (None: none is rendered)."""
     done = {row_key(r): r for r in load_results(out)}
     todo = [t for t in trials if t.key not in done]
     log = ResultLog(out)
@@ -205,16 +240,16 @@ def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True)
         if workers <= 1:
             _init_worker()
             for t in todo:
-                _record(run_trial_in_worker(t), done, log, bar)
+                _record(run_trial_in_worker(t, videos), done, log, bar)
         else:
-            _run_pool(todo, workers, done, log, bar)
+            _run_pool(todo, workers, done, log, bar, videos)
     finally:
         log.close()
         bar.close()
     return [done[t.key] for t in trials if t.key in done]
 
 
-def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar) -> None:
+def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, videos: Videos | None) -> None:
     # spawn, not fork: a forked child would inherit the parent's Prolog and GL state.
     ctx = multiprocessing.get_context("spawn")
     limit_threads()
@@ -222,14 +257,14 @@ def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar) 
     while queue:
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
             running: dict = {}
-            _feed(pool, queue, running, workers * 2)
+            _feed(pool, queue, running, workers * 2, videos)
             try:
                 while running:
                     finished, _ = wait(running, return_when=FIRST_COMPLETED)
                     for f in finished:
                         running.pop(f)
                         _record(f.result(), done, log, bar)
-                    _feed(pool, queue, running, workers * 2)
+                    _feed(pool, queue, running, workers * 2, videos)
             except BrokenProcessPool:
                 # A worker died in native code. Which of its trials did it is unknown, so all unfinished ones
                 # go round again in a fresh pool; one that has now broken two pools is recorded as an error.
@@ -246,11 +281,11 @@ def _run_pool(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar) 
                         queue.insert(0, t)
 
 
-def _feed(pool, queue: list[Trial], running: dict, depth: int) -> None:
+def _feed(pool, queue: list[Trial], running: dict, depth: int, videos: Videos | None = None) -> None:
     """Keeps a few trials per worker in flight, no more, so a crash loses little."""
     while queue and len(running) < depth:
         t = queue.pop(0)
-        running[pool.submit(run_trial_in_worker, t)] = t
+        running[pool.submit(run_trial_in_worker, t, videos)] = t
 
 
 def _record(row: dict, done: dict, log: ResultLog, bar) -> None:
