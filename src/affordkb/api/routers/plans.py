@@ -17,6 +17,7 @@ from affordkb.api.frames import frame_problem
 from affordkb.api.models import PlanIn
 from affordkb.api.problems import Problem, problem_responses
 from affordkb.api.service import Service
+from affordkb.kb.answers_json import finite
 from affordkb.kb.explain import show
 from affordkb.kb.goals import goal
 from affordkb.perception.frame import FrameError, NotPerceived
@@ -113,4 +114,4 @@ def _plan(p, scene: str, body: PlanIn, top: int, look: Callable[[str], None]) ->
             raise Problem(422, "no-table", "No table perceived", f"frame: {e}; plans need the table the objects "
                           "stand on in view", part="frame") from None
         raise Problem(422, "object-not-found", "No such object", f"object: {e}", part="object") from None
-    return result.to_dict(top=top)
+    return finite(result.to_dict(top=top))  # a score can be NaN or infinite, which JSON cannot carry
