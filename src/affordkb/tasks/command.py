@@ -19,7 +19,12 @@ example:
 
 Trials append to OUT/trials.jsonl as they finish; run the same command again to resume an interrupted
 run (trials already recorded are skipped). Every method sees the same initial state for a given
-(seed, task, trial). The report is OUT/report.md with OUT/table3.png and OUT/table4.png.
+(seed, task, trial). The report is OUT/report.md with OUT/table3.png and OUT/table4.png (with both
+perception modes: the perceived ones, and table3-oracle.png, table4-oracle.png). Each row records the
+commit that made it; the report names them all.
+
+Exit status: 0 when every trial reported ran (succeeded or failed), 1 when any ended in an error (an
+exception inside the trial; standard error says how many), 2 for a bad argument.
 """
 
 
