@@ -49,6 +49,7 @@ class SourceParams:
     """The tracker as a pose source (source.py)."""
 
     period_s: float
+    look_again: int
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ class TrackedPoses:
         self.statuses: dict[str, list[str]] = {n: [] for n in trackers}
         self._now: float | None = None
         self._last_frame = -np.inf
+        self._looked_again: float | None = None  # when an unseen object was last looked for again
         self._held: dict[str, np.ndarray] = {}  # the last pose of each object, kept when its track is lost
         self._geometry: dict[str, ObjectGeometry] = {}
 
@@ -85,6 +86,14 @@ class TrackedPoses:
 
     def pose(self, name: str) -> np.ndarray:
         self.update()
+        if name not in self._held and name in self.trackers and self._looked_again != self._now:
+            # Tracked but never seen (a detection the noise dropped): look again now, as a robot would (once per
+            # instant, however often it is asked).
+            self._looked_again = self._now
+            for _ in range(pose_params().source.look_again):
+                self.update(force=True)
+                if name in self._held:
+                    break
         if name not in self._held:
             raise KeyError(f"no pose of {name!r}: it has not been seen (tracked: {', '.join(self.names)})")
         return self._held[name]
