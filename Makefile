@@ -2,7 +2,7 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-EXTRAS := sim,perception,pose,api,dev
+EXTRAS := sim,perception,pose,api,ray,dev
 STAMP  := $(VENV)/.installed
 # Every distribution and its version, with hashes: `make lock` writes it from pyproject.toml and the extras.
 LOCK   := requirements.lock

@@ -56,7 +56,13 @@ def add_parser(sub) -> None:
                          "gripper; the simulator's state is never read outside the judge and the scripted placement) "
                          "or oracle (the simulator's state, an ablation); both as a comma list")
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                    help="worker processes (default: min(2, cores))")
+                    help="worker processes, or Ray actors with --engine ray (default: min(2, cores))")
+    sp.add_argument("--engine", choices=("local", "ray"), default="local",
+                    help="where the workers run: local (processes on this machine, the default) or ray (one Ray "
+                         "actor of 1 CPU per worker; needs the ray extra: pip install 'affordkb[ray]')")
+    sp.add_argument("--address", metavar="auto|HOST:PORT",
+                    help="with --engine ray: the Ray cluster to run on ('auto': the one started on this machine by "
+                         "`ray start`); default: a local Ray instance for the run, as ray.init() starts")
     sp.add_argument("--seed", type=int, default=0, help="run seed: initial states derive from it (default 0)")
     sp.add_argument("--out", default="runs/tasks", metavar="DIR",
                     help="results and report go here (default runs/tasks)")
@@ -135,6 +141,12 @@ def _run(args) -> int:
             raise ValueError("--trials and --workers must be at least 1")
         if args.video_all and not args.video:
             raise ValueError("--video-all keeps every trial's video: it needs --video DIR")
+        if args.address and args.engine != "ray":
+            raise ValueError("--address names a Ray cluster: it needs --engine ray")
+        if args.engine == "ray":
+            from affordkb.tasks.ray_pool import require_ray
+
+            require_ray()
         if args.video:
             from affordkb.sim.video import require_writer
 
@@ -152,10 +164,12 @@ def _run(args) -> int:
         before = sum(t.key in recorded for t in trials)
         print(f"affordkb run: {len(trials)} trials ({len(tasks)} tasks x {len(methods)} methods x {args.trials}"
               f"{f' x {len(modes)} perception modes' if len(modes) > 1 else ''}, perception {','.join(modes)}), "
-              f"{before} already in {out / runner.RESULTS}, {args.workers} workers", file=sys.stderr)
+              f"{before} already in {out / runner.RESULTS}, {args.workers} workers"
+              f"{' (Ray actors)' if args.engine == 'ray' else ''}", file=sys.stderr)
         t0 = time.perf_counter()
         videos = runner.Videos(args.video, args.video_all, name_mode=len(modes) > 1) if args.video else None
-        runner.run(trials, out, workers=args.workers, progress=not args.quiet, videos=videos)
+        runner.run(trials, out, workers=args.workers, progress=not args.quiet, videos=videos, engine=args.engine,
+                   address=args.address)
         took = time.perf_counter() - t0
         print(f"affordkb run: {len(trials) - before} trials in {took:.0f} s", file=sys.stderr)
         with open(out / "commands.txt", "a", encoding="utf-8") as f:  # what made the rows, for the report

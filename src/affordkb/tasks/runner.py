@@ -229,15 +229,20 @@ def run_trial_in_worker(trial: Trial, videos: Videos | None = None) -> dict:
 
 # -- the run ------------------------------------------------------------------------------------------------------
 def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
-        videos: Videos | None = None) -> list[dict]:
+        videos: Videos | None = None, engine: str = "local", address: str | None = None) -> list[dict]:
     """Runs the trials not yet in OUT and returns every row for them (old and new); `videos`: which of them keep
-    a rollout video (None: none is rendered)."""
+    a rollout video (None: none is rendered); `engine`: "local" (this machine's processes) or "ray" (actors on
+    the Ray cluster at `address`, "auto" or HOST:PORT; None: a local Ray instance for the run)."""
     done = {row_key(r): r for r in load_results(out)}
     todo = [t for t in trials if t.key not in done]
     log = ResultLog(out)
     bar = _progress(len(trials), len(trials) - len(todo), progress)
     try:
-        if workers <= 1:
+        if engine == "ray":
+            from affordkb.tasks.ray_pool import run_ray
+
+            run_ray(todo, workers, done, log, bar, videos, address)
+        elif workers <= 1:
             _init_worker()
             for t in todo:
                 _record(run_trial_in_worker(t, videos), done, log, bar)
