@@ -61,8 +61,11 @@ def test_recorded_runs_report_and_resume_only_under_their_own_settings(recorded,
         trials = runner.plan_trials([first["task"]], resolve_methods([first["method"]]), first["trial"] + 1,
                                     run_seed, tuple(first.get("disturb", ())), perception=("perceived", "oracle"))
         mine = [t for t in trials if (t.trial, t.method) == (first["trial"], first["method"])]
-        same = first.get("contact") == runner.contact_settings() and "perception" in first
-        assert {t.perception for t in mine if t.key in done} == ({first["perception"]} if same else set())
+        # The modes recorded for this trial under today's settings, and only those, are taken as done.
+        current = {r["perception"] for r in rows if "perception" in r and r.get("contact") == runner.contact_settings()
+                   and (r["task"], r["method"], r["trial"], r["seed"], tuple(r.get("disturb", ())))
+                   == (first["task"], first["method"], first["trial"], first["seed"], tuple(first.get("disturb", ())))}
+        assert {t.perception for t in mine if t.key in done} == current
     text = report.markdown(rows)
     assert all(METHODS[m].title in text for m in names)
     assert all(f"perception: {m}" in text or f"## Perception: {m}" in text
