@@ -15,7 +15,7 @@ LOCK_EXCLUDES := opencv-python
 LOCK_NO_DEPS  := rpent-libero==0.2.0
 LOCK_FLAGS ?=
 
-.PHONY: demo test test-quick lint bench system venv lock clean
+.PHONY: demo test test-quick test-cluster lint bench system venv lock clean
 
 system:
 	@bash scripts/install-system.sh
@@ -64,11 +64,15 @@ demo: venv
 	$(BIN)/affordkb demo
 
 test: venv
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m 'not cluster'
+
+# The Ray cluster tests (tests/tasks/test_ray_runs.py: about 3-5 minutes on 2 cores).
+test-cluster: venv
+	$(BIN)/python -m pytest -q -m cluster
 
 # The quick loop: everything but the tests marked slow.
 test-quick: venv
-	$(BIN)/python -m pytest -q -m 'not slow'
+	$(BIN)/python -m pytest -q -m 'not slow and not cluster'
 
 lint: venv
 	$(BIN)/ruff check src tests bench

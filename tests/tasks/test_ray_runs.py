@@ -100,6 +100,7 @@ def local_rows(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.cluster
 @needs_ray
 def test_ray_rows_are_the_local_pools(cluster, local_rows, tmp_path):
     done = affordkb_run(*TRIALS, "--workers", "2", "--engine", "ray", "--address", cluster, "--out", str(tmp_path),
@@ -113,6 +114,7 @@ def test_ray_rows_are_the_local_pools(cluster, local_rows, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.cluster
 @needs_ray
 def test_a_trial_whose_actor_dies_is_run_again_and_recorded_once(cluster, local_rows, tmp_path):
     marker = tmp_path / "an-actor-died"
