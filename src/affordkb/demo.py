@@ -31,22 +31,13 @@ def recording(pipe, path: str | Path | None, caption: Callable[[], str] = lambda
     if pipe.env is None:
         pipe.reset()
     rec = Recorder(pipe.env, path, camera=pipe.camera)
-    make_monitor, plan = pipe.monitor, pipe.plan
-
-    def planned(*args, **kwargs):
-        out = plan(*args, **kwargs)
-        rec.planned(out[0])
-        return out
-
-    # The executive asks the pipeline for its monitors and replans: the recorder sees both, for this block only.
-    pipe.monitor = lambda *args, **kwargs: rec.watch(make_monitor(*args, **kwargs))
-    pipe.plan = planned
+    pipe.watchers.append(rec)  # the executive's monitors and replans, for this block only
     done = False
     try:
         yield rec
         done = True
     finally:
-        del pipe.monitor, pipe.plan
+        pipe.watchers.remove(rec)
         # After an exception the video ends at its last frame: a render now could hide what went wrong.
         rec.close(caption() if done else "", last_frame=done)
 

@@ -44,6 +44,9 @@ class PerceivedScene:
         self.frame: RGBDFrame | None = None
         self.graph: SceneGraph | None = None
         self.written: tuple[int, int] = (0, 0)  # (added, removed) triples of the last perceive's write
+        # Observers told of each plan (``planned(plan)``) and, on a simulated pipeline, each monitor made
+        # (``watch(monitor)``, returning the monitor to use): a video recorder. They only observe.
+        self.watchers: list = []
 
     def perceive_frame(self, frame: RGBDFrame, target: str | None = None, held: str | None = None,
                        detector=None) -> SceneGraph:
@@ -76,7 +79,10 @@ class PerceivedScene:
         checker = CollisionChecker.from_geometries(geometries, table_top, preshape=False,
                                                    self_margin=self.self_margin())
         target = geometries[obj]
-        return self.planner.plan(self.scene, task, target, checker, method, veto=veto), target, checker
+        plan = self.planner.plan(self.scene, task, target, checker, method, veto=veto)
+        for w in self.watchers:
+            w.planned(plan)
+        return plan, target, checker
 
     def min_part_samples(self) -> int:
         """Surface points drawn on each perceived part at the least (kb/params.ttl perceived_min_part_samples)."""

@@ -198,8 +198,11 @@ class Pipeline(PerceivedScene):
             from affordkb.sim.poses import SimPoses
 
             poses = SimPoses(self.env)
-        return ExecutionMonitor(StoreKB(self.writer, self.engine), poses, obj,
-                                scene_graph=lambda: self.graph, noise=noise, every=every, allow=allow)
+        mon = ExecutionMonitor(StoreKB(self.writer, self.engine), poses, obj,
+                               scene_graph=lambda: self.graph, noise=noise, every=every, allow=allow)
+        for w in self.watchers:
+            mon = w.watch(mon)
+        return mon
 
     def tracked_poses(self):
         """This episode's pose tracker on the camera (made on first use, initialised on a first frame): one track

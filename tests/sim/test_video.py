@@ -121,12 +121,11 @@ def test_without_a_video_nothing_is_recorded_or_rendered():
     from affordkb.cli import build_parser
     from affordkb.demo import recording
 
-    make_monitor, plan = object(), object()
-    pipe = types.SimpleNamespace(env=None, camera="agentview", monitor=make_monitor, plan=plan,
+    pipe = types.SimpleNamespace(env=None, camera="agentview", watchers=[],
                                  reset=lambda: pytest.fail("a pipeline without a video must not be made to reset"))
     with recording(pipe, None) as rec:
         assert rec is None
-    assert pipe.env is None and pipe.monitor is make_monitor and pipe.plan is plan
+    assert pipe.env is None and pipe.watchers == []
     parser = build_parser()
     assert parser.parse_args(["demo"]).video is None
     args = parser.parse_args(["run", "suite"])
