@@ -49,11 +49,13 @@ class PerceivedScene:
         self.watchers: list = []
 
     def perceive_frame(self, frame: RGBDFrame, target: str | None = None, held: str | None = None,
-                       detector=None) -> SceneGraph:
-        """Build the frame's scene graph and write it (as a diff) into the scene's graph. Raises FrameError
-        (naming what is wrong) on a malformed frame, NotPerceived when ``target`` or ``held`` is not seen."""
+                       detector=None, expect=()) -> SceneGraph:
+        """Build the frame's scene graph and write it (as a diff) into the scene's graph. ``expect``: the named
+        objects the robot expects (perception.association.Expected), for detections that do not name theirs.
+        Raises FrameError (naming what is wrong) on a malformed frame, NotPerceived when ``target`` or ``held``
+        is not seen."""
         self.frame = frame
-        self.graph = self.builder.build(frame, target=target, held=held, detector=detector)
+        self.graph = self.builder.build(frame, target=target, held=held, detector=detector, expect=expect)
         self.written = self.writer.write(self.graph)
         return self.graph
 

@@ -97,8 +97,33 @@ class Pipeline(PerceivedScene):
         if self.env is None:
             self.reset()
         frame = frame_from_sim(self.camera_rig().render(self.camera), time=time_s)
+        expect = self.expectations(held) if self.perception == "perceived" else ()
         self._graph_episode = self._episode
-        return self.perceive_frame(frame, target=target, held=held, detector=self.detector())
+        return self.perceive_frame(frame, target=target, held=held, detector=self.detector(), expect=expect)
+
+    def expectations(self, held: str | None = None) -> list:
+        """What the robot expects to see, by name (perception.association): each object of this episode's last
+        scene graph where that graph showed it (the one held, at the hand), and each object the scene's
+        description tells of (the task's objects, not the distractors) in the region it puts it in."""
+        from affordkb.kb.params import params
+        from affordkb.perception.association import Expected, point
+
+        gates = params()
+        out, seen = [], set()
+        if self.graph is not None and self._graph_episode == self._episode:
+            for o in self.graph.objects:
+                at = self._hand_position() if o.name == held else o.position
+                out.append(point(o.name, o.category, at, gates["association_gate"]))
+                seen.add(o.name)
+        for t in self.layout.told:
+            if t.name not in seen:
+                out.append(Expected(t.name, AKB[t.category], t.lo, t.hi, gates["association_region_gate"]))
+        return out
+
+    def _hand_position(self):
+        """The grip site's position: the robot's own end-effector pose, which it may read."""
+        ctrl = self.env.robots[0].composite_controller.part_controllers["right"]
+        return self.env.sim.data.site_xpos[self.env.sim.model.site_name2id(ctrl.ref_name)].copy()
 
     def use_perception(self, mode: str) -> None:
         """Switch the perception mode (see the constructor) for what comes next: perceive again before planning."""
@@ -140,11 +165,12 @@ class Pipeline(PerceivedScene):
 
         if stream == 0:
             if self._detector is None:
-                self._detector = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed)
+                self._detector = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed, anonymous=True)
             return self._detector
         key = ("detector", stream)
         if key not in self._streams:
-            self._streams[key] = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed * 1000 + stream)
+            self._streams[key] = SimDetector(noise=SegmentationNoise.from_settings(), seed=self.seed * 1000 + stream,
+                                             anonymous=True)
         return self._streams[key]
 
     def scene_geometry(self) -> tuple[dict[str, ObjectGeometry], float]:
@@ -246,7 +272,8 @@ class Pipeline(PerceivedScene):
                 first = (self.frame, [Detection(o.label, o.mask, o.confidence, o.name, o.box) for o in seen_objects])
             self.tracked = TrackedPoses.start(refs, look, lambda: float(data.time),
                                               symmetries={n: registry.symmetry(c) for n, c in cats.items()},
-                                              first=first, on_estimates=self._write_estimates)
+                                              first=first, on_estimates=self._write_estimates,
+                                              labels={o.name: o.label for o in seen_objects})
         return self.tracked
 
     def _write_estimates(self, estimates) -> None:

@@ -72,3 +72,31 @@ def test_an_object_no_frame_shows_has_no_pose_and_the_error_names_it(box):
     with pytest.raises(KeyError, match="no pose of 'cup9'"):
         src.pose("cup9")  # not tracked at all: no frame is taken for it
     assert len(calls) == 1 + pose_params().source.look_again
+
+
+def test_a_detection_that_names_no_object_is_the_track_of_its_label_where_the_track_says_it_is(box):
+    """A perceived run's detector names nothing: the box's detection is found among look-alikes by its label and
+    by where its points were last seen, whatever order the detector lists them in."""
+    reference, depth, mask = box
+    ys, xs = np.nonzero(mask)
+    bbox = (int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max()))
+    # A look-alike: a box-labelled detection on bare table far to the side, and a can on the box's own pixels.
+    elsewhere = np.zeros_like(mask)
+    elsewhere[SIZE - 30:SIZE - 5, 5:30] = True
+    frames = []
+
+    def look(t: float):
+        frame = RGBDFrame(depth=depth.copy(), intrinsics=K, extrinsics=CAMERA, time=t)
+        frames.append(t)
+        dets = [Detection("box", elsewhere, 0.9), Detection("can", mask, 0.9, box=bbox), Detection("box", mask, 0.9)]
+        return frame, dets[::-1] if len(frames) % 2 else dets
+
+    first_frame = RGBDFrame(depth=depth.copy(), intrinsics=K, extrinsics=CAMERA, time=0.0)
+    clock = [0.0]
+    src = TrackedPoses.start({"box0": reference}, look, lambda: clock[0],
+                             first=(first_frame, [Detection("box", mask, 0.9, "box0", bbox)]), labels={"box0": "box"})
+    for k in range(1, 5):
+        clock[0] = 0.1 * k
+        pose = src.pose("box0")
+        assert np.linalg.norm(pose[:3, 3] - TRUTH[:3, 3]) < 0.01
+    assert len(frames) == 4 and "not detected" not in src.statuses["box0"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,6 +18,7 @@ from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
 from affordkb.kb.terms import Triple
 from affordkb.perception.affordances import AffordanceScore, make_affordance_encoder, score_affordances
+from affordkb.perception.association import Expected, associate, placed, unclaimed_order
 from affordkb.perception.completion import SupportPlane, fit_support
 from affordkb.perception.detectors import Detector, make_detector
 from affordkb.perception.detectors.base import Detection
@@ -112,7 +114,8 @@ class SceneGraphBuilder:
         return self._category_cache[label]
 
     def build(self, frame: RGBDFrame, target: str | None = None, held: str | None = None,
-              path: list[np.ndarray] | None = None, detector: Detector | None = None) -> SceneGraph:
+              path: list[np.ndarray] | None = None, detector: Detector | None = None,
+              expect: Sequence[Expected] = ()) -> SceneGraph:
         """The scene graph of one frame.
 
         Args:
@@ -120,6 +123,9 @@ class SceneGraphBuilder:
             held: the object the gripper holds now (risk edges go from it; written as akb:holds).
             path: the gripper's planned poses (approach and lift), for the trajectory term of eq. 2.
             detector: detect with this one instead of the builder's (a run's own seeded, noisy detector).
+            expect: the named objects the robot expects to see (perception.association): a detection that does
+                not name its object is the expected one it matches, else a new one, named by its category and
+                numbered by position on the table.
 
         Raises:
             FrameError: the frame is malformed or a detection has an empty mask or no depth; NotPerceived (a
@@ -128,20 +134,15 @@ class SceneGraphBuilder:
         frame.validate()
         detections = exclusive_masks((detector or self.detector).detect(frame, self.prompts), frame.shape)
         support = self.support(frame, detections)
-        objects, skipped = [], []
-        counts: Counter[str] = Counter()
+        objects, skipped, grounded = [], [], []
         for det in detections:
             cat = self.category(det.label)
             if cat is None:
                 skipped.append(det.label)
                 log.info("no category for detection %r; left out of the graph", det.label)
-                continue
-            if det.name:
-                name = det.name
             else:
-                stem = str(cat).split("#")[-1].lower()
-                name = f"{stem}{counts[stem]}"
-                counts[stem] += 1
+                grounded.append((det, cat))
+        for (det, cat), name in zip(grounded, self.names(frame, grounded, expect)):
             part_classes = {}
             for part in det.parts:
                 m = self.grounder.best(part.replace("_", " "), "part")
@@ -159,6 +160,31 @@ class SceneGraphBuilder:
         stats = risk_edges(bodies, source=source, path=sweep, exclude=supports)
         affs = score_affordances(objects, self.phi, self.know, frame)
         return SceneGraph(frame.time, objects, rels, affs, stats.edges, held, stats.exact_calls, skipped, support)
+
+    @staticmethod
+    def names(frame: RGBDFrame, grounded: list[tuple[Detection, URIRef]], expect: Sequence[Expected]) -> list[str]:
+        """A name for each grounded detection: its own when the source names it (the simulator's oracle, a
+        client's segmentation), else the expected object it is (:func:`associate`), else ``<category><k>``."""
+        names: list[str | None] = [det.name or None for det, _ in grounded]
+        anonymous = [i for i, n in enumerate(names) if n is None]
+        if not anonymous:
+            return names  # type: ignore[return-value]
+        where = {i: placed(frame, grounded[i][0].mask) for i in anonymous}
+        at = {i: w[0] for i, w in where.items()}
+        open_ = [e for e in expect if e.name not in names]
+        matched = associate([grounded[i][1] for i in anonymous], [at[i] for i in anonymous], open_,
+                            sizes=[where[i][1] for i in anonymous])
+        for k, name in matched.items():
+            names[anonymous[k]] = name
+        used = {n for n in names if n} | {e.name for e in expect}
+        counts: Counter[str] = Counter()
+        for i in unclaimed_order(at, [i for i in anonymous if names[i] is None]):
+            stem = str(grounded[i][1]).split("#")[-1].lower()
+            while f"{stem}{counts[stem]}" in used:
+                counts[stem] += 1
+            names[i] = f"{stem}{counts[stem]}"
+            used.add(names[i])
+        return names  # type: ignore[return-value]
 
     @staticmethod
     def support(frame: RGBDFrame, detections: list[Detection]) -> SupportPlane | None:

@@ -50,6 +50,7 @@ class SourceParams:
 
     period_s: float
     look_again: int
+    associate_within_m: float
 
 
 @dataclass(frozen=True)

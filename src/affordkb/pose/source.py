@@ -18,6 +18,7 @@ import numpy as np
 import trimesh
 
 from affordkb.geometry.object_geometry import ObjectGeometry
+from affordkb.perception.association import Expected, associate, centroid, point
 from affordkb.perception.detectors.base import Detection
 from affordkb.perception.frame import RGBDFrame
 from affordkb.pose.estimate import PoseEstimate
@@ -33,8 +34,13 @@ class TrackedPoses:
 
     def __init__(self, trackers: dict[str, ObjectTracker], look: Look, clock: Callable[[], float],
                  period_s: float | None = None,
-                 on_estimates: Callable[[list[PoseEstimate]], None] | None = None) -> None:
+                 on_estimates: Callable[[list[PoseEstimate]], None] | None = None,
+                 labels: dict[str, str] | None = None) -> None:
         self.trackers, self.look, self.clock = trackers, look, clock
+        # Which detection is which track, when the detector does not say (perception.association): the label a
+        # track's detections carry, and where its points were last seen, in the object's frame when it had a pose.
+        self.labels = dict(labels or {})
+        self._seen_at: dict[str, tuple[np.ndarray, bool]] = {}
         self.period_s = pose_params().source.period_s if period_s is None else period_s
         self.on_estimates = on_estimates
         self.frames = 0  # frames taken
@@ -131,7 +137,7 @@ class TrackedPoses:
     def _observe(self, now: float, seen: tuple[RGBDFrame, list[Detection]] | None = None) -> None:
         frame, detections = seen if seen is not None else self.look(now)
         self.frames += 1
-        seen = {d.name: d for d in detections if d.name in self.trackers}
+        seen = self._associate(frame, detections)
         estimates: list[PoseEstimate] = []
         for name, tracker in self.trackers.items():
             det = seen.get(name)
@@ -147,8 +153,44 @@ class TrackedPoses:
                                                   obs.estimate.rmse, now, "tracker"))
             if pose is not None:
                 self._held[name] = pose
+            if det is not None:
+                at = centroid(frame, det.mask)
+                self._seen_at[name] = (np.linalg.inv(pose)[:3, :3] @ at + np.linalg.inv(pose)[:3, 3], True) \
+                    if pose is not None else (at, False)
         if estimates and self.on_estimates is not None:
             self.on_estimates(estimates)
+
+    def _associate(self, frame: RGBDFrame, detections: list[Detection]) -> dict[str, Detection]:
+        """Track name -> its detection in this frame: by name where the detector names them, else by label and
+        the track's predicted position (within ``associate_within_m``)."""
+        named = {d.name: d for d in detections if d.name in self.trackers}
+        anonymous = [d for d in detections if d.name is None]
+        if not anonymous:
+            return named
+        gate = pose_params().source.associate_within_m
+        expected = []
+        for name in self.trackers:
+            if name in named:
+                continue
+            at = self._expected_at(name)
+            if at is None:  # never seen: by its label alone, after every track expected somewhere
+                expected.append(Expected(name, self.labels.get(name), gate=gate))
+            else:
+                expected.append(point(name, self.labels.get(name), at, gate))
+        kinds = [d.label for d in anonymous]
+        for i, name in associate(kinds, [centroid(frame, d.mask) for d in anonymous], expected).items():
+            named[name] = anonymous[i]
+        return named
+
+    def _expected_at(self, name: str) -> np.ndarray | None:
+        """Where ``name``'s points should be now: where they were last seen, carried by its track's motion."""
+        if name not in self._seen_at:
+            return None
+        at, local = self._seen_at[name]
+        pose = self._held.get(name)
+        if not local or pose is None:
+            return at
+        return pose[:3, :3] @ at + pose[:3, 3]
 
 
 def _rest_geometry(name: str, reference: Reference | None) -> ObjectGeometry:

@@ -27,8 +27,9 @@ def stacked_scene(base: str, top: str, how: str = "on", seed: int = 0, top_dims:
         floor = bp.pos[2] + bm.regions[0].lo[2]
     # Drop from 2 mm above the support, as the builder does for the table.
     pos = (bp.pos[0], bp.pos[1], floor - object_facts(model).bbox_lo[2] + 0.002)
-    return dataclasses.replace(layout, models=layout.models + (model,),
-                               placements=layout.placements + (Placement(model.name, pos, (1, 0, 0, 0), base_name),))
+    layout = dataclasses.replace(layout, models=layout.models + (model,),
+                                 placements=layout.placements + (Placement(model.name, pos, (1, 0, 0, 0), base_name),))
+    return layout.with_told_on(model.name, base_name, model.category)
 
 
 def kitchen_scene(seed: int = 0) -> SceneLayout:

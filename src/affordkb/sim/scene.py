@@ -6,6 +6,7 @@ give the same layout, and an environment reset to a layout always starts from th
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 
@@ -42,14 +43,29 @@ class Placement:
 
 
 @dataclass(frozen=True)
+class Told:
+    """What a scene's description tells the robot of one named object: its category and the box on the table
+    (world x, y) it was put in, as the description states it (a task's region, a spot, a fixture's inside), not
+    where it came to lie. Perception names what it sees from this (perception.association); distractors are not
+    told, the robot names them itself."""
+
+    name: str
+    category: str
+    lo: tuple[float, float]
+    hi: tuple[float, float]
+
+
+@dataclass(frozen=True)
 class SceneLayout:
-    """Models and their initial poses; fixtures included (their joints start closed)."""
+    """Models and their initial poses; fixtures included (their joints start closed). ``told``: what the
+    scene's description says of its named objects (see :class:`Told`)."""
 
     seed: int
     models: tuple[ObjectModel, ...]
     placements: tuple[Placement, ...]
     target: str | None = None
     table_top: float = 0.8
+    told: tuple[Told, ...] = ()
 
     def model(self, name: str) -> ObjectModel:
         for m in self.models:
@@ -67,6 +83,16 @@ class SceneLayout:
     def names(self) -> list[str]:
         return [m.name for m in self.models]
 
+    def told_of(self, name: str) -> Told | None:
+        return next((t for t in self.told if t.name == name), None)
+
+    def with_told_on(self, name: str, host: str, category: str) -> SceneLayout:
+        """The layout telling of ``name`` (of ``category``) what it tells of ``host``, which it stands on."""
+        h = self.told_of(host)
+        if h is None:
+            return self
+        return dataclasses.replace(self, told=self.told + (Told(name, category, h.lo, h.hi),))
+
     def to_json(self) -> str:
         """The layout as JSON: enough to rebuild every model and pose exactly (see :meth:`from_json`)."""
         objects = []
@@ -78,7 +104,7 @@ class SceneLayout:
                 "pos": list(p.pos), "quat": list(p.quat), "support": p.support,
             })
         return json.dumps({"seed": self.seed, "target": self.target, "table_top": self.table_top,
-                           "objects": objects}, indent=1)
+                           "objects": objects, "told": [dataclasses.asdict(t) for t in self.told]}, indent=1)
 
     @classmethod
     def from_json(cls, text: str) -> SceneLayout:
@@ -88,8 +114,9 @@ class SceneLayout:
             models.append(make_object(o["category"], o["name"], dims=o["dims"], variant=o["variant"],
                                       friction_scale=o["friction_scale"], density_scale=o["density_scale"]))
             placements.append(Placement(o["name"], tuple(o["pos"]), tuple(o["quat"]), o["support"]))
+        told = tuple(Told(t["name"], t["category"], tuple(t["lo"]), tuple(t["hi"])) for t in raw.get("told", ()))
         return cls(seed=raw["seed"], models=tuple(models), placements=tuple(placements), target=raw["target"],
-                   table_top=raw["table_top"])
+                   table_top=raw["table_top"], told=told)
 
 
 def _footprint(model: ObjectModel, x: float, y: float, yaw: float, grow: float = 0.0) -> np.ndarray:
@@ -100,6 +127,12 @@ def _footprint(model: ObjectModel, x: float, y: float, yaw: float, grow: float =
     corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
     c, s = np.cos(yaw), np.sin(yaw)
     return corners @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+
+
+def _radius(model: ObjectModel) -> float:
+    """How far the model's footprint reaches from its origin on the table."""
+    f = object_facts(model)
+    return float(np.hypot(*np.max(np.abs([f.bbox_lo[:2], f.bbox_hi[:2]]), axis=0)))
 
 
 def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
@@ -142,6 +175,7 @@ class SceneBuilder:
         self.rng = np.random.default_rng(self.seed)
         self._placed: list[_Placed] = []
         self._counts: dict[str, int] = {}
+        self._told: list[Told] = []
         self.target: str | None = None
 
     # -- naming -----------------------------------------------------------------------------------
@@ -188,9 +222,10 @@ class SceneBuilder:
     # -- adding -----------------------------------------------------------------------------------
     def add_fixture(
         self, category_name: str, name: str | None = None, *, xy: tuple[float, float], yaw: float = 0.0,
-        dims: dict[str, float] | None = None,
+        dims: dict[str, float] | None = None, told: tuple[tuple[float, float], tuple[float, float]] | None = None,
     ) -> str:
-        """Adds a fixture (fixed to the table) at a given spot; its front faces the robot at yaw 0."""
+        """Adds a fixture (fixed to the table) at a given spot; its front faces the robot at yaw 0. ``told``: the
+        box ((x0, x1), (y0, y1)) the scene's description puts it in (default: the spot)."""
         if not category(category_name).fixture:
             raise ValueError(f"{category_name} is not a fixture; fixtures: {categories(fixtures=True)}")
         name = self._name(category_name, name)
@@ -200,7 +235,13 @@ class SceneBuilder:
             raise PlacementError(f"fixture {name} at {xy} overlaps an object already placed or the arm")
         pl = Placement(name, (float(xy[0]), float(xy[1]), self._top), yaw_quat(yaw), "table")
         self._placed.append(_Placed(model, pl, fp, "table"))
+        (x0, x1), (y0, y1) = told if told is not None else ((xy[0], xy[0]), (xy[1], xy[1]))
+        self._tell(model, (x0, y0), (x1, y1))
         return name
+
+    def _tell(self, model: ObjectModel, lo, hi) -> None:
+        self._told.append(Told(model.name, model.category, (float(lo[0]), float(lo[1])),
+                               (float(hi[0]), float(hi[1]))))
 
     def add(
         self,
@@ -214,8 +255,12 @@ class SceneBuilder:
         dims: dict[str, float] | None = None,
         variant: str = "",
         model: ObjectModel | None = None,
+        told: tuple[tuple[float, float], tuple[float, float]] | None = None,
     ) -> str:
         """Adds a movable object on a table region, at a given spot, or inside a fixture's region.
+
+        ``told`` is the box ((x0, x1), (y0, y1)) the scene's description puts it in, when a spot ``xy`` was drawn
+        from one (a task's region); else the robot is told the region, the spot or the fixture it is inside.
 
         Returns:
             The object's name.
@@ -229,14 +274,24 @@ class SceneBuilder:
         if model is None:
             model = self._make(category_name, name, dims, variant)
         if inside is not None:
-            return self._add_inside(model, inside, yaw)
+            name = self._add_inside(model, inside, yaw)
+            host = next((t for t in self._told if t.name == inside[0]), None) if told is None else None
+            if host is not None:  # inside the fixture the robot was told of: within its footprint's reach
+                r = _radius(next(p.model for p in self._placed if p.model.name == inside[0]))
+                told = ((host.lo[0] - r, host.hi[0] + r), (host.lo[1] - r, host.hi[1] + r))
+            if told is not None:
+                self._tell(model, (told[0][0], told[1][0]), (told[0][1], told[1][1]))
+            return name
         gap = self.params.scene.placement_gap / 2
         (x0, x1), (y0, y1) = self.params.region(region)
+        if told is None:
+            told = ((x0, x1), (y0, y1)) if xy is None else ((xy[0], xy[0]), (xy[1], xy[1]))
         for _ in range(self.params.scene.max_tries):
             x, y = xy if xy is not None else (self.rng.uniform(x0, x1), self.rng.uniform(y0, y1))
             a = float(self.rng.uniform(0, 2 * np.pi)) if yaw is None else yaw
             fp = _footprint(model, x, y, a, gap)
             if self._free(fp, "table") and not self._under_hand(model, x, y, self._top, a):
+                self._tell(model, (told[0][0], told[1][0]), (told[0][1], told[1][1]))
                 return self._commit(model, x, y, self._top, a, fp, "table")
             if xy is not None:
                 raise PlacementError(f"{name} at {xy} overlaps an object already placed or the arm")
@@ -292,8 +347,7 @@ class SceneBuilder:
         self.target = around
         count = int(self.rng.integers(6, 9)) if count is None else count
         lo, hi = self.params.scene.clutter_ring
-        t_f = object_facts(target.model)
-        t_r = float(np.hypot(*np.max(np.abs([t_f.bbox_lo[:2], t_f.bbox_hi[:2]]), axis=0)))
+        t_r = _radius(target.model)
         tx, ty = target.placement.pos[:2]
         (x0, x1), (y0, y1) = self.params.region("table")
         names = []
@@ -301,8 +355,7 @@ class SceneBuilder:
             cat = str(self.rng.choice(pool))
             name = self._name(cat, None)
             model = self._make(cat, name)
-            f = object_facts(model)
-            r = float(np.hypot(*np.max(np.abs([f.bbox_lo[:2], f.bbox_hi[:2]]), axis=0)))
+            r = _radius(model)
             for _try in range(self.params.scene.max_tries):
                 ang = self.rng.uniform(0, 2 * np.pi)
                 dist = t_r + self.rng.uniform(lo, hi) + r * self.rng.uniform(0.5, 1.0)
@@ -325,6 +378,7 @@ class SceneBuilder:
             placements=tuple(p.placement for p in self._placed),
             target=self.target,
             table_top=self._top,
+            told=tuple(self._told),
         )
 
 

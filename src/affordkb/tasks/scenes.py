@@ -299,6 +299,9 @@ class _Layout:
             raise SceneError(f"{self.spec.source}: {bddl_name} cannot be placed in {host}/{region}: {e}") from None
 
     def _on_table_region(self, name, cat, variant, fixture, region: Region, ranges) -> None:
+        # What the task tells the robot: the region (all its ranges), not the spot drawn in it.
+        told = ((min(r[0] for r in ranges), max(r[2] for r in ranges)),
+                (min(r[1] for r in ranges), max(r[3] for r in ranges)))
         for _ in range(self.params.scene.max_tries):
             x0, y0, x1, y1 = ranges[int(self.rng.integers(len(ranges)))]
             xy = (float(self.rng.uniform(x0, x1)), float(self.rng.uniform(y0, y1)))
@@ -308,9 +311,9 @@ class _Layout:
                 yaw = 0.0 if fixture else float(self.rng.uniform(0, 2 * np.pi))
             try:
                 if fixture:
-                    self.b.add_fixture(cat, name, xy=xy, yaw=yaw)
+                    self.b.add_fixture(cat, name, xy=xy, yaw=yaw, told=told)
                 else:
-                    self.b.add(cat, name, xy=xy, yaw=yaw, variant=variant)
+                    self.b.add(cat, name, xy=xy, yaw=yaw, variant=variant, told=told)
                 return
             except PlacementError:
                 continue
@@ -331,6 +334,7 @@ class _Layout:
             pos = (hp.pos[0], hp.pos[1], top - object_facts(model).bbox_lo[2] + self.params.scene.drop_height)
             layout = dataclasses.replace(layout, models=layout.models + (model,),
                                          placements=layout.placements + (Placement(name, pos, hp.quat, host),))
+            layout = layout.with_told_on(name, host, model.category)
         return layout
 
 

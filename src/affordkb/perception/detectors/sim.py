@@ -75,14 +75,19 @@ class SimDetector:
         min_pixels: Fewer visible pixels than this is not a detection (nor, with noise, a mask that small).
         noise: The errors of a learned detector to make (None: the segmentation's exact masks, score 1).
         seed: Seeds the detector's own Generator, which draws the noise: one seed, one sequence of detections.
+        anonymous: Report what a detector knows, a label and masks, not which instance it is (the frame's
+            names); the robot then tells its objects apart itself (perception.association). A perceived run's
+            detector is anonymous; the oracle's names its detections.
     """
 
     name = "sim"
 
-    def __init__(self, min_pixels: int = 20, noise: SegmentationNoise | None = None, seed: int | None = None) -> None:
+    def __init__(self, min_pixels: int = 20, noise: SegmentationNoise | None = None, seed: int | None = None,
+                 anonymous: bool = False) -> None:
         self.min_pixels = min_pixels
         self.noise = noise
         self.rng = np.random.default_rng(seed)
+        self.anonymous = anonymous
 
     def detect(self, frame: RGBDFrame, prompts: list[str] | None = None) -> list[Detection]:
         if frame.instance_ids is None:
@@ -103,12 +108,16 @@ class SimDetector:
                         pm = frame.part_ids == pid
                         if pm.sum() >= self.min_pixels // 4 + 1:
                             parts[part] = pm
-            det = Detection(label=label_of(name), mask=mask, score=1.0, name=name, parts=parts)
+            det = Detection(label=label_of(name), mask=mask, score=1.0, name=None if self.anonymous else name,
+                            parts=parts)
             if self.noise is not None:
                 det = self.noise.perturb(det, self.rng)
                 if det is None or det.mask.sum() < self.min_pixels:
                     continue
             out.append(det)
+        if self.anonymous:
+            # In an order of their own, not the segmentation's ids (which would say which is which).
+            out = [out[i] for i in self.rng.permutation(len(out))]
         return out
 
 
