@@ -250,11 +250,13 @@ class Pipeline(PerceivedScene):
             from affordkb.perception.scene_graph import exclusive_masks
 
             registry = MeshRegistry(self.kb, [f"{self._meshes.name}/meshes.ttl"])
-            # What is tracked is what perception saw, with the category it grounded (the last scene graph, when
-            # it is of this episode); each is registered to the mesh file of its instance or category.
-            fresh = self.graph is not None and self._graph_episode == self._episode
-            seen_objects = self.graph.objects if fresh else []
-            cats = {o.name: o.category for o in seen_objects} or {m.name: AKB[m.category] for m in self.layout.models}
+            # What is tracked is what perception saw, with the category it grounded: the last scene graph, when it
+            # is of this episode, else (a new attempt after a reset) what the robot sees when it looks again now.
+            # Each is registered to the mesh file of its instance or category.
+            if self.graph is None or self._graph_episode != self._episode:
+                self.perceive(time_s=float(self.env.sim.data.time))
+            seen_objects = self.graph.objects
+            cats = {o.name: o.category for o in seen_objects}
             refs = {n: registry.reference(n, c) if registry.mesh_for(n, c) else None for n, c in cats.items()}
             # The tracker's own camera noise and detector noise: how often the monitor looks must not change
             # what perception sees next (every method sees the same noise).
@@ -265,11 +267,9 @@ class Pipeline(PerceivedScene):
                 frame = frame_from_sim(cameras.render(self.camera), time=t)
                 return frame, exclusive_masks(detector.detect(frame), frame.shape)
 
-            first = None
-            if fresh and self.frame is not None:
-                from affordkb.perception.detectors.base import Detection
+            from affordkb.perception.detectors.base import Detection
 
-                first = (self.frame, [Detection(o.label, o.mask, o.confidence, o.name, o.box) for o in seen_objects])
+            first = (self.frame, [Detection(o.label, o.mask, o.confidence, o.name, o.box) for o in seen_objects])
             self.tracked = TrackedPoses.start(refs, look, lambda: float(data.time),
                                               symmetries={n: registry.symmetry(c) for n, c in cats.items()},
                                               first=first, on_estimates=self._write_estimates,

@@ -88,3 +88,18 @@ def test_a_perceived_pick_replans_when_a_neighbour_is_shoved_into_its_path(perce
     assert push.fired_at == 10
     assert r.triggers and r.triggers[0].neighbour == push.neighbour, r.log
     assert r.replans >= 1, r.log
+
+
+def test_after_a_reset_the_tracker_starts_on_a_new_look_named_as_the_task_names_its_objects(perceived):
+    """A new attempt after a reset: the scene graph of the attempt before is of another episode, so the tracker
+    does not start on it, nor on the scene's definition: the robot looks again, and its detector names nothing,
+    so the mug is found as the object the scene tells of (its region), and every track is of something seen."""
+    p = perceived
+    p.reset()
+    before = p.perceive(target=OBJ)
+    p.reset()
+    tracked = p.tracked_poses()
+    assert p.graph is not before
+    assert set(tracked.trackers) == {o.name for o in p.graph.objects}
+    assert OBJ in tracked.names
+    assert all(d.name is None for d in p.detector().detect(p.frame))
