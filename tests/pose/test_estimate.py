@@ -213,6 +213,23 @@ def test_too_few_observed_points_is_bad_input(mug):
         ESTIMATOR.estimate(dataclasses.replace(anchor, points=anchor.points[:, :2]), reference)
 
 
+def test_points_too_close_together_to_register_are_bad_input_not_a_silent_start_pose(mug, capfd):
+    """Enough points, but in fewer voxels than small_gicp registers (it would print a warning and give back the
+    start): bad input naming the voxels; and a small patch whose coarse cloud is that small still registers, on
+    the fine cloud, without the warning."""
+    mesh, reference = mug
+    anchor = observe(mesh, upright(20))
+    centre = anchor.points.mean(axis=0)
+    clump = centre + (anchor.points[: PARAMS.min_points + 20] - centre) * 1e-3  # 50 points within a voxel or two
+    with pytest.raises(PoseInputError, match="voxels"):
+        ESTIMATOR.estimate(dataclasses.replace(anchor, points=clump), reference)
+    near = np.linalg.norm(anchor.points - centre, axis=1) < 0.02  # a patch 4 cm across: few 8 mm voxels
+    est = ESTIMATOR.estimate(dataclasses.replace(anchor, points=anchor.points[near]), reference,
+                             prior=upright(20))
+    assert est.pose.shape == (4, 4)
+    assert "too small" not in capfd.readouterr().out
+
+
 def perturbed(T: np.ndarray, deg: float, metres: float, rng) -> np.ndarray:
     axis, direction = rng.normal(size=3), rng.normal(size=3)
     P = T.copy()

@@ -26,6 +26,9 @@ from affordkb.pose.errors import PoseInputError, PoseLost
 from affordkb.pose.params import EstimateParams, pose_params
 from affordkb.pose.reference import Reference
 
+# small_gicp skips a source cloud of this many points or fewer (it prints a warning and returns the start).
+SMALL_GICP_MIN_SOURCE = 10
+
 # Prior information added to the registration's: a pose the points cannot fix (a can's turn about its axis)
 # gets a variance of about one radian squared, or of 10 cm squared, instead of an infinite one.
 PRIOR_ROTATION_VAR, PRIOR_TRANSLATION_VAR = 1.0, 0.01
@@ -93,9 +96,15 @@ class GeometricEstimator:
             raise PoseInputError(f"{anchor.name} has {len(observed)} observed points; estimation needs {p.min_points}")
         target, tree, kd = reference.prepared(p.voxel_m)
         source = small_gicp.voxelgrid_sampling(observed, p.voxel_m)
-        # Coarse on coarser clouds: the hypotheses only need sorting, and this stage is most of the cost.
+        if source.size() <= SMALL_GICP_MIN_SOURCE:
+            raise PoseInputError(f"{anchor.name}'s {len(observed)} observed points fill only {source.size()} voxels "
+                                 f"of {p.voxel_m} m; registration needs more than {SMALL_GICP_MIN_SOURCE}")
+        # Coarse on coarser clouds: the hypotheses only need sorting, and this stage is most of the cost. A small
+        # object's coarse cloud can be too small to register: then the coarse stage works on the fine one.
         c_target, c_tree, _ = reference.prepared(p.coarse_voxel_m)
         c_source = small_gicp.voxelgrid_sampling(observed, p.coarse_voxel_m)
+        if c_source.size() <= SMALL_GICP_MIN_SOURCE:
+            c_target, c_tree, c_source = target, tree, source
         if prior is not None:
             # A coarse pass first even from a prior: the fine one's short reach leaves a mug turned a few
             # degrees (its handle the only cue) in a local minimum.

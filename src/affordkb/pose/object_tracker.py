@@ -17,7 +17,7 @@ import numpy as np
 
 from affordkb.perception.frame import RGBDFrame
 from affordkb.pose.anchors import Anchor, AnchorSet, cut_anchor
-from affordkb.pose.errors import PoseError, PoseLost
+from affordkb.pose.errors import PoseError, PoseInputError, PoseLost
 from affordkb.pose.estimate import GeometricEstimator, PoseEstimate, PoseEstimator
 from affordkb.pose.params import PoseParams, pose_params
 from affordkb.pose.reference import AXIS, Reference, fused, view_origin
@@ -103,6 +103,9 @@ class ObjectTracker:
                 est = self.estimator.estimate(anchor, self.reference, prior=self.filter.predict(anchor.time))
             else:
                 est = self.estimator.estimate(anchor, self.reference)
+        except PoseInputError as e:  # too little of it in view to register (a sliver past an occluder)
+            self._coast(anchor.time)
+            return Observation(None, "no anchor", str(e))
         except PoseLost as e:
             if not tracking:
                 self.lost_it = self.last is not None
