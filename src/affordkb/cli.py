@@ -464,25 +464,72 @@ query and plan needs `Authorization: Bearer T`; reads do not. Requests must name
 queue) are in src/affordkb/api/limits.json. The README's "Threat model" says what a client can and cannot do."""
 
 
+def _store_url(url: str) -> str:
+    """--store-url checked: an http(s) URL of a SPARQL server that answers now; a warning unless it is loopback."""
+    from affordkb.kb.errors import StoreUnavailable
+    from affordkb.kb.sparql_http import SparqlClient
+
+    try:
+        client = SparqlClient(url, timeout_s=10)
+    except ValueError as e:
+        raise CLIError(f"--store-url {e}") from None
+    try:
+        client.ping()
+    except StoreUnavailable as e:
+        raise CLIError(f"--store-url: {e}. Start the store first: oxigraph serve --location DIR --bind "
+                       "127.0.0.1:7878") from None
+    finally:
+        client.close()
+    if not client.endpoint.is_loopback():
+        print(f"affordkb serve: warning: --store-url {client.endpoint.url} is not this machine's loopback. "
+              "oxigraph serve has no authentication: whoever reaches that address reads and changes every scene. "
+              "Bind it to loopback or to a private network that no client of this service can reach",
+              file=sys.stderr, flush=True)
+    return client.endpoint.url
+
+
 def cmd_serve(args) -> int:
     try:
         import uvicorn
 
         from affordkb.api import Limits, Settings, create_app
+        from affordkb.api.app import SETTINGS_ENV
         from affordkb.api.hosts import host_names
     except ImportError as e:
         raise CLIError(f"the HTTP service needs the api extra: pip install 'affordkb[api]' ({e})") from None
+    if args.store and args.store_url:
+        raise CLIError("--store and --store-url: give one, a folder for one process or a SPARQL server to share")
+    if args.workers > 1 and not args.store_url:
+        raise CLIError(f"--workers {args.workers} needs --store-url URL: each worker process has its own Prolog "
+                       "engine and mirror, and they share scenes only through a SPARQL server (oxigraph serve "
+                       "--location DIR --bind 127.0.0.1:7878); --store DIR and the in-memory store belong to one "
+                       "process")
+    store_url = _store_url(args.store_url) if args.store_url else None
     hosts = host_names(args.host, args.port, args.allowed_host or ())
     settings = Settings(store=args.store, token=args.token or os.environ.get("AFFORDKB_TOKEN"), allowed_hosts=hosts,
-                        limits=Limits.load(max_body_bytes=args.max_body, engine_queue_max=args.engine_queue_max))
+                        limits=Limits.load(max_body_bytes=args.max_body, engine_queue_max=args.engine_queue_max),
+                        store_url=store_url)
     if not args.allowed_host and args.host in ("0.0.0.0", "::"):
         print("affordkb serve: listening on every address, but answering only Host localhost, 127.0.0.1 and [::1]: "
               "give this machine's names with --allowed-host NAME", file=sys.stderr, flush=True)
-    where = f"on disk in {args.store}" if args.store else "in memory (gone at exit: use --store DIR to keep them)"
+    if store_url:
+        where = (f"shared in the SPARQL server {store_url} by {args.workers} worker process"
+                 f"{'es' if args.workers > 1 else ''}")
+    elif args.store:
+        where = f"on disk in {args.store}"
+    else:
+        where = "in memory (gone at exit: use --store DIR to keep them)"
     print(f"affordkb serve: http://{args.host}:{args.port}/docs ; scenes {where}; "
           f"{'bearer token required for writes and queries' if settings.token else 'no token'}", flush=True)
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level,
-                workers=1)  # one process: the one Prolog engine thread serves every call
+    if args.workers == 1:
+        uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level,
+                    workers=1)  # one process: the one Prolog engine thread serves every call
+        return 0
+    # Several processes: uvicorn starts each from an import string, and each builds its own service (engine,
+    # mirror) from the settings passed down in the environment.
+    os.environ[SETTINGS_ENV] = settings.to_json()
+    uvicorn.run("affordkb.api.app:create_app_from_environment", factory=True, host=args.host, port=args.port,
+                log_level=args.log_level, workers=args.workers)
     return 0
 
 
@@ -666,11 +713,19 @@ def build_parser() -> argparse.ArgumentParser:
              "-d '{\"builtin\": \"clutter\", \"seed\": 0}' 'localhost:8000/scenes?id=clutter'\n"
              "  curl -H 'Authorization: Bearer s3cret' -H 'Content-Type: application/json' "
              "-d '{\"task\": \"pouring\", \"object\": \"mug0\"}' localhost:8000/scenes/clutter/plan\n"
+             "  oxigraph serve --location scenes.oxigraph --bind 127.0.0.1:7878 &   # a store to share (no auth)\n"
+             "  affordkb serve --workers 2 --store-url http://127.0.0.1:7878 --token s3cret\n"
              + SERVE_NOTES)
     sp.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine only)")
     sp.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     sp.add_argument("--store", metavar="DIR", help="keep scenes on disk here (Oxigraph); they survive restarts, even "
                     "kill -9. Without it scenes live in memory")
+    sp.add_argument("--store-url", metavar="URL", help="keep scenes in this SPARQL server instead, shared by every "
+                    "worker and every serve that names it: `oxigraph serve --location DIR --bind 127.0.0.1:7878` "
+                    "and --store-url http://127.0.0.1:7878. It has no authentication: keep it on loopback or a "
+                    "private network (a warning says so otherwise). RDF scenes only (no builtin, no frames)")
+    sp.add_argument("--workers", type=positive_int, default=1, metavar="N", help="worker processes, each with its "
+                    "own Prolog engine and mirror (default 1); more than 1 needs --store-url")
     sp.add_argument("--token", metavar="T", help="require `Authorization: Bearer T` for every write and query "
                     "(default: $AFFORDKB_TOKEN, else none)")
     sp.add_argument("--max-body", type=int, metavar="BYTES", help="largest request body (default: api/limits.json)")

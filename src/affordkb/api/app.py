@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
@@ -23,6 +24,7 @@ DESCRIPTION = """Grasp plans and sandboxed knowledge queries over affordkb's sce
 Scenes are named graphs of RDF (the akb: vocabulary), validated on every write and mirrored into
 SWI-Prolog. Errors are `application/problem+json` naming the part of the request at fault.
 """
+SETTINGS_ENV = "AFFORDKB_SERVE_SETTINGS"  # Settings.to_json(), for the worker processes of `serve --workers N`
 
 
 def create_app(settings: Settings | None = None, engine: PrologEngine | None = None) -> FastAPI:
@@ -45,7 +47,8 @@ def create_app(settings: Settings | None = None, engine: PrologEngine | None = N
     async def _kb_error(request: Request, exc: KBError):
         # A store or engine error that a route did not turn into its own problem (a query of /risk that hits
         # a limit ...): still the client's problem, named as well as the error can.
-        return problems.problem_response(kb_problem(exc, "request"), request.url.path)
+        problem = kb_problem(exc, "request")
+        return problems.problem_response(problem, request.url.path, problem.headers)  # Retry-After of a 503
 
     for r in (health.router, scenes.router, frames.router, queries.router, plans.router, risk.router):
         app.include_router(r)
@@ -56,6 +59,15 @@ def create_app(settings: Settings | None = None, engine: PrologEngine | None = N
         app.add_middleware(HostAllowList, allowed=settings.allowed_hosts)
     app.openapi = lambda: _openapi(app)
     return app
+
+
+def create_app_from_environment() -> FastAPI:
+    """The app of one worker process of `affordkb serve --workers N` (uvicorn's factory: each worker calls it and
+    builds its own service, Prolog engine and mirror), from the settings the command put in the environment."""
+    text = os.environ.get(SETTINGS_ENV)
+    if not text:
+        raise RuntimeError(f"${SETTINGS_ENV} is not set: `affordkb serve` sets it for its workers")
+    return create_app(Settings.from_json(text))
 
 
 def _openapi(app: FastAPI) -> dict:

@@ -3,7 +3,16 @@
 from __future__ import annotations
 
 from affordkb.api.problems import Problem
-from affordkb.kb.errors import KBError, LoadError, QueryError, ValidationError
+from affordkb.kb.errors import (
+    KBError,
+    LoadError,
+    QueryError,
+    SceneExists,
+    SceneMissing,
+    StoreUnavailable,
+    ValidationError,
+    WriteConflict,
+)
 
 # Query error kinds (akb_bridge:error_kind/3) -> HTTP status and problem type.
 QUERY_PROBLEMS = {
@@ -25,6 +34,18 @@ def kb_problem(e: KBError, part: str) -> Problem:
                        part=part, violations=violations[:100])
     if isinstance(e, LoadError):
         return Problem(400, "rdf-syntax", "RDF syntax error", f"{part}: {e}", part=part)
+    if isinstance(e, SceneMissing):  # a shared store's other process deleted it first
+        return Problem(404, "scene-not-found", "No such scene", f"there is no scene {e.scene!r}; POST /scenes makes "
+                       "one", scene=e.scene)
+    if isinstance(e, SceneExists):
+        return Problem(409, "scene-exists", "Scene exists", f"id: a scene {e.scene!r} exists already; PATCH or "
+                       "DELETE it", part="id", scene=e.scene)
+    if isinstance(e, WriteConflict):
+        return Problem(409, "write-conflict", "The scene changed under the write", f"{part}: {e}", part=part,
+                       headers={"Retry-After": str(e.retry_after_s)})
+    if isinstance(e, StoreUnavailable):
+        return Problem(503, "store-unavailable", "The shared store is unavailable", f"{part}: {e}; nothing was "
+                       "acknowledged", part=part, headers={"Retry-After": str(e.retry_after_s)})
     if isinstance(e, QueryError):
         status, kind, title = QUERY_PROBLEMS.get(e.kind, (400, "query-error", "Query error"))
         extra = {k: v for k, v in e.details.items() if isinstance(v, (str, int, float, bool))}

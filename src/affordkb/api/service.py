@@ -17,7 +17,9 @@ from affordkb.api.frame_scenes import FrameScenes
 from affordkb.api.problems import Problem
 from affordkb.api.settings import Settings
 from affordkb.kb.engine import PrologEngine, shared_engine
+from affordkb.kb.remote_store import RemoteStore
 from affordkb.kb.store import Store
+from affordkb.kb.write_locks import KeyedLocks
 
 SIMS_FILE = "affordkb-sim-scenes.json"
 
@@ -46,49 +48,41 @@ class SimScene:
         self.thread.shutdown(wait=False)
 
 
-class SceneLocks:
-    """One lock per scene id, kept only while someone holds or waits for it (ids come from clients)."""
-
-    def __init__(self) -> None:
-        self._guard = threading.Lock()
-        self._locks: dict[str, tuple[threading.Lock, int]] = {}  # id -> (lock, holders and waiters)
-
-    @contextmanager
-    def __call__(self, scene: str) -> Iterator[None]:
-        with self._guard:
-            lock, users = self._locks.get(scene, (threading.Lock(), 0))
-            self._locks[scene] = (lock, users + 1)
-        try:
-            with lock:
-                yield
-        finally:
-            with self._guard:
-                users = self._locks[scene][1] - 1
-                if users:
-                    self._locks[scene] = (lock, users)
-                else:
-                    del self._locks[scene]
+def missing(scene: str) -> Problem:
+    """The 404 of a scene the server does not hold."""
+    return Problem(404, "scene-not-found", "No such scene", f"there is no scene {scene!r}; POST /scenes makes one",
+                   scene=scene)
 
 
 class Service:
-    """The store (in memory or on disk) mirrored into the one Prolog engine, the scenes' simulators, and the
-    perception of the scenes made from camera frames."""
+    """The store (in memory, on disk, or shared with other processes) mirrored into this process's Prolog engine,
+    the scenes' simulators, and the perception of the scenes made from camera frames.
+
+    With a shared store (settings.store_url) other processes write scenes too: whether a scene exists is asked of
+    the store, which brings this process's mirror of it up to date on the way (Service.exists). Simulated and
+    frame scenes keep their geometry in the process that made them, so a shared store has RDF scenes only.
+    """
 
     def __init__(self, settings: Settings, engine: PrologEngine | None = None) -> None:
         self.settings = settings
         self.limits = settings.limits
         self.engine = engine or shared_engine()
-        self.store = Store(directory=settings.store, engine=self.engine)
+        self.shared = settings.store_url is not None
+        if self.shared:
+            self.store: Store = RemoteStore(settings.store_url, engine=self.engine)
+        else:
+            self.store = Store(directory=settings.store, engine=self.engine)
         self.sims: dict[str, SimScene] = {}
         self.frames = FrameScenes(self.store, self.engine, self.limits, settings.store)
         self.frames.recover()  # before the ids are read: a frame write a crash interrupted is finished or undone
         # The scene ids, kept here as well: this service is the store's only writer, and the check for a scene
-        # must not wait for the store's lock on the event loop while a large write commits.
-        self.ids: set[str] = set(self.store.scenes())
+        # must not wait for the store's lock on the event loop while a large write commits. (Not with a shared
+        # store, whose other writers this set would not see.)
+        self.ids: set[str] = set() if self.shared else set(self.store.scenes())
         self.lock = threading.Lock()  # scene creation and deletion
         # Every write to one scene (create, patch, delete) holds its lock from the check that it exists (or
         # not) to the commit: a PATCH cannot land after a DELETE and bring the scene back.
-        self.scene_lock = SceneLocks()
+        self.scene_lock = KeyedLocks()  # one lock per scene id, kept only while held or awaited
         # Which scenes came from a built-in simulated scene (name, seed), kept beside the store so that a
         # restarted server can rebuild their simulators when a plan is asked for.
         self._sims_file = Path(settings.store) / SIMS_FILE if settings.store else None
@@ -131,11 +125,28 @@ class Service:
             os.fsync(f.fileno())
         os.replace(tmp, self._sims_file)
 
+    def exists(self, scene: str) -> bool:
+        """Whether the server holds the scene. With a shared store this asks the store (blocking: call it off the
+        event loop) and brings this process's mirror of the scene up to its version, so that what follows sees
+        every write acknowledged before, by any process."""
+        return self.store.refresh(scene) if self.shared else scene in self.ids
+
+    def scene_ids(self) -> list[str]:
+        """The ids of the scenes the server holds, sorted (with a shared store, every process's)."""
+        return self.store.scenes() if self.shared else sorted(self.ids)
+
     def require(self, scene: str) -> None:
-        """404 unless the server holds the scene."""
-        if scene not in self.ids:
-            raise Problem(404, "scene-not-found", "No such scene",
-                          f"there is no scene {scene!r}; POST /scenes makes one", scene=scene)
+        """404 unless the server holds the scene (with a shared store: its mirror then up to date, see exists)."""
+        if not self.exists(scene):
+            raise missing(scene)
+
+    def refuse_shared(self, part: str, what: str) -> None:
+        """501 with a shared store, for scenes whose geometry would live in one process only."""
+        if self.shared:
+            raise Problem(501, "not-shared", "Not available with a shared store",
+                          f"{part}: {what} keep their geometry in the one server process that made them, and this "
+                          "server shares its scenes among processes (--store-url); send RDF scenes here, or use a "
+                          "single-process server (--store DIR) for them", part=part)
 
     def simulated(self, scene: str) -> bool:
         """Whether the scene was made from a built-in simulated scene (or is being made from one)."""
@@ -149,6 +160,10 @@ class Service:
         """404 as require(), then 409 unless the scene has geometry: made from a built-in simulated scene, or
         from camera frames."""
         self.require(scene)
+        self.require_geometry(scene)
+
+    def require_geometry(self, scene: str) -> None:
+        """409 unless the scene (one the server holds) has geometry: see require_plannable."""
         if not self.plannable(scene):
             raise Problem(409, "geometry-needed", "The scene has no geometry",
                           f"scene {scene!r} holds RDF only; planning needs the objects' shapes. Send it a camera "
@@ -158,9 +173,14 @@ class Service:
 
     @contextmanager
     def locked(self, scene: str) -> Iterator[None]:
-        """Hold the scene's lock, the scene still there (404 otherwise): a DELETE is wholly before or after."""
+        """Hold the scene's lock, the scene still there (404 otherwise): a DELETE is wholly before or after.
+
+        With a shared store the lock is this process's only, and the store checks again under its write lock,
+        which every process takes (a PATCH commits with must_exist; a DELETE of a scene gone meanwhile is done).
+        """
         with self.scene_lock(scene):
-            self.require(scene)
+            if not self.shared:
+                self.require(scene)
             yield
 
     def simulator(self, scene: str) -> SimScene:

@@ -47,6 +47,8 @@ class Settings:
 
     Attributes:
         store: keep scenes on disk in this folder (Oxigraph); None keeps them in memory.
+        store_url: keep scenes in this SPARQL server (`oxigraph serve`), shared with every process that names it
+            (`affordkb serve --workers N`); instead of `store`. Only ever the operator's, never a client's.
         token: when set, every write and query needs `Authorization: Bearer <token>`.
         allowed_hosts: the Host headers served (exact, lower case, with the port where a client sends one);
             any other gets 400, which stops a browser page that rebinds its DNS name to this machine.
@@ -57,3 +59,23 @@ class Settings:
     token: str | None = None
     allowed_hosts: frozenset[str] | None = None
     limits: Limits = dataclasses.field(default_factory=Limits.load)
+    store_url: str | None = None
+
+    def to_json(self) -> str:
+        """The settings as JSON, for the worker processes of `affordkb serve --workers N` (from_json reads it)."""
+        data = dataclasses.asdict(self)
+        data["allowed_hosts"] = None if self.allowed_hosts is None else sorted(self.allowed_hosts)
+        return json.dumps(data)
+
+    @classmethod
+    def from_json(cls, text: str) -> Settings:
+        """Settings from to_json()'s text; a key it does not know is an error, naming the key."""
+        data = json.loads(text)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown settings {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        hosts = data.get("allowed_hosts")
+        data["allowed_hosts"] = None if hosts is None else frozenset(hosts)
+        data["limits"] = Limits(**data["limits"]) if "limits" in data else Limits.load()
+        return cls(**data)

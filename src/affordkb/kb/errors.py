@@ -64,3 +64,35 @@ class EngineBusy(KBError):
     def __init__(self, waiting: int, limit: int) -> None:
         super().__init__(f"the Prolog engine has {waiting} job(s) waiting, at most {limit} are queued for this caller")
         self.waiting, self.limit = waiting, limit
+
+
+class SceneExists(KBError):
+    """A write that must create its scene found one of that id (in a store shared by several processes)."""
+
+    def __init__(self, scene: str) -> None:
+        super().__init__(f"a scene {scene!r} exists already")
+        self.scene = scene
+
+
+class SceneMissing(KBError):
+    """A write to an existing scene found none of that id: another process deleted it first."""
+
+    def __init__(self, scene: str) -> None:
+        super().__init__(f"there is no scene {scene!r}")
+        self.scene = scene
+
+
+class StoreUnavailable(KBError):
+    """The shared store (a SPARQL server) did not answer; nothing was acknowledged, try again later."""
+
+    def __init__(self, message: str, retry_after_s: int = 1) -> None:
+        super().__init__(message)
+        self.retry_after_s = retry_after_s
+
+
+class WriteConflict(KBError):
+    """A write lost its scene to other writers as many times as it may try; nothing was written."""
+
+    def __init__(self, message: str, retry_after_s: int = 1) -> None:
+        super().__init__(message)
+        self.retry_after_s = retry_after_s

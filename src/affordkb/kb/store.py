@@ -25,7 +25,7 @@ from rdflib.serializer import Serializer
 
 from affordkb import paths
 from affordkb.kb.engine import PrologEngine
-from affordkb.kb.errors import KBError, ValidationError
+from affordkb.kb.errors import KBError, SceneExists, SceneMissing, ValidationError
 from affordkb.kb.mirror import Mirror
 from affordkb.kb.namespace import PREFIXES, SCENE_BASE, scene_graph_iri, scene_id
 from affordkb.kb.rdf_input import parse_rdf
@@ -63,6 +63,10 @@ class Transaction:
         self.added: list[Triple] = []
         self.removed: list[Triple] = []
         self.clear_first = False
+        # True: the scene must exist already (SceneMissing otherwise); False: it must not (SceneExists); None: either,
+        # and a commit to a missing scene makes it. Checked with the commit, where another process's write to a
+        # shared store cannot slip in between.
+        self.must_exist: bool | None = None
 
     def add(self, triple: Triple) -> None:
         self.added.append(triple)
@@ -96,10 +100,8 @@ class Store:
         self.directory = Path(directory) if directory else None
         # On disk we hold the pyoxigraph store ourselves: rdflib reads through oxrdflib, commits go straight to
         # Oxigraph as one update each (oxrdflib writes triple by triple, each its own transaction).
-        self._oxigraph: pyoxigraph.Store | None = None
-        if self.directory is not None:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            self._oxigraph = pyoxigraph.Store(str(self.directory))
+        self._oxigraph: pyoxigraph.Store | None = self._open_oxigraph()
+        if self._oxigraph is not None:
             self.dataset = Dataset(store=_OxigraphReader(store=self._oxigraph))
         else:
             self.dataset = Dataset()
@@ -109,8 +111,18 @@ class Store:
         self.validator = Validator(Graph().parse(paths.shapes_file(), format="turtle"), self.kb) if validate else None
         self.mirror = Mirror(engine) if engine is not None else None
         if self.mirror is not None:
-            for scene in self.scenes():  # an on-disk store brings its scenes back into Prolog
-                self.mirror.replace(str(scene_graph_iri(scene)), self._graph(scene))
+            self._restore_mirror()
+
+    def _open_oxigraph(self) -> pyoxigraph.Store | None:
+        """The Oxigraph store commits go to: on disk in `directory`; None keeps scenes in rdflib's memory."""
+        if self.directory is None:
+            return None
+        self.directory.mkdir(parents=True, exist_ok=True)
+        return pyoxigraph.Store(str(self.directory))
+
+    def _restore_mirror(self) -> None:
+        for scene in self.scenes():  # an on-disk store brings its scenes back into Prolog
+            self.mirror.replace(str(scene_graph_iri(scene)), self._graph(scene))
 
     # ------------------------------------------------------------------ reading
     def scenes(self) -> list[str]:
@@ -147,27 +159,16 @@ class Store:
 
         Raises:
             ValidationError: the change breaks a shape or uses unknown vocabulary.
+            SceneExists, SceneMissing: the scene is there, or is not, against `tx.must_exist`.
             KBError: the mirror refused the change.
         """
         graph_iri = scene_graph_iri(tx.scene)
-        tx.added = [canonical(t) for t in tx.added]
-        tx.removed = [canonical(t) for t in tx.removed]
-        if self._oxigraph is not None:  # what Oxigraph will hold, for the mirror and for removals as written
-            tx.added, tx.removed = as_oxigraph_holds(tx.added), as_oxigraph_holds(tx.removed)
+        self._canonicalise(tx)
         with self._lock:
+            if tx.must_exist is not None:
+                check_presence(tx, self.has_scene(tx.scene))
             graph = self._graph(tx.scene)
-            wanted = dict.fromkeys(tx.added)  # ordered, without repeats
-            if tx.clear_first:
-                base, added, removed = None, list(wanted), set(graph)
-            else:
-                base = graph
-                added = [t for t in wanted if t not in graph]
-                removed = {t for t in tx.removed if t in graph and t not in wanted}
-            if self.validator is not None:
-                view = DataView(base, self.kb, added, () if base is None else removed)
-                violations = self.validator.check(view, added, () if base is None else removed)
-                if violations:
-                    raise ValidationError(violations, source=source or tx.scene)
+            added, removed = self._checked_change(tx, graph, source)
             if self.mirror is not None:
                 if tx.clear_first:
                     self.mirror.replace(str(graph_iri), added)
@@ -180,6 +181,32 @@ class Store:
                     self.mirror.replace(str(graph_iri), graph)
                 raise KBError(f"the store could not apply the change to scene {tx.scene!r}: {e}") from e
             return CommitReport(tx.scene, len(added), len(removed), len(graph))
+
+    def _canonicalise(self, tx: Transaction) -> None:
+        tx.added = [canonical(t) for t in tx.added]
+        tx.removed = [canonical(t) for t in tx.removed]
+        if self._oxigraph is not None:  # what Oxigraph will hold, for the mirror and for removals as written
+            tx.added, tx.removed = as_oxigraph_holds(tx.added), as_oxigraph_holds(tx.removed)
+
+    def _checked_change(self, tx: Transaction, graph: Graph, source: str) -> tuple[list[Triple], set[Triple]]:
+        """What the transaction adds to and removes from the scene's graph as it is, validated against it.
+
+        Raises:
+            ValidationError: the change breaks a shape or uses unknown vocabulary.
+        """
+        wanted = dict.fromkeys(tx.added)  # ordered, without repeats
+        if tx.clear_first:
+            base, added, removed = None, list(wanted), set(graph)
+        else:
+            base = graph
+            added = [t for t in wanted if t not in graph]
+            removed = {t for t in tx.removed if t in graph and t not in wanted}
+        if self.validator is not None:
+            view = DataView(base, self.kb, added, () if base is None else removed)
+            violations = self.validator.check(view, added, () if base is None else removed)
+            if violations:
+                raise ValidationError(violations, source=source or tx.scene)
+        return added, removed
 
     def _apply(self, graph: Graph, added: list[Triple], removed: set[Triple], clear: bool) -> None:
         """Write a validated change; the scene exists from its first commit, even when it is empty."""
@@ -381,6 +408,14 @@ def as_oxigraph_holds(triples: list[Triple]) -> list[Triple]:
         return triples
     return [(s, p, _HELD.get((str(o), str(o.datatype)), o)) if isinstance(o, Literal) and o.datatype is not None
             else (s, p, o) for s, p, o in triples]
+
+
+def check_presence(tx: Transaction, present: bool) -> None:
+    """Raise SceneExists or SceneMissing when the scene's presence is not what the transaction needs."""
+    if tx.must_exist is True and not present:
+        raise SceneMissing(tx.scene)
+    if tx.must_exist is False and present:
+        raise SceneExists(tx.scene)
 
 
 def canonical(t: Triple) -> Triple:

@@ -48,6 +48,7 @@ async def post_frame(request: Request, response: Response, s: ServiceDep, scene:
     if kind not in FRAME_MEDIA:
         raise Problem(415, "unsupported-media-type", "Unsupported media type",
                       f"Content-Type {kind or '(none)'} is not one of {', '.join(FRAME_MEDIA)}", part="Content-Type")
+    s.refuse_shared("body", "scenes perceived from camera frames")
     raw = await request.body()
     # Reading, perception and the store block: off the event loop, which keeps answering meanwhile.
     return await run_in_threadpool(_perceive, s, scene, raw, response)

@@ -19,4 +19,5 @@ def health(service: ServiceDep) -> dict:
     except ImportError:  # the sim extra is not installed: no plannable scenes
         builtin = []
     return {"status": "ok", "prolog": prolog, "scenes": len(service.store.scenes()),
-            "persistent": service.settings.store is not None, "builtin_scenes": builtin}
+            "persistent": service.settings.store is not None or service.shared, "shared": service.shared,
+            "builtin_scenes": [] if service.shared else builtin}

@@ -16,7 +16,7 @@ from affordkb.api.models import SCENE_ID, BuiltinIn, PatchIn, PatchOut, SceneCre
 from affordkb.api.problems import Problem, problem_responses
 from affordkb.api.scene_input import EXPORT_MEDIA, RDF_MEDIA, media_type, scene_graph_triples
 from affordkb.api.service import Service
-from affordkb.kb.errors import KBError
+from affordkb.kb.errors import KBError, SceneExists
 from affordkb.kb.store import Transaction, parse_rdf
 
 router = APIRouter(prefix="/scenes", tags=["scenes"])
@@ -52,7 +52,7 @@ def _invalid(e: PydanticError | ValueError) -> Problem:
 @router.get("", summary="The scenes the server holds")
 def list_scenes(s: ServiceDep) -> list[SceneInfo]:
     # The ids GET /scenes/{id} answers for: a built-in scene being simulated is in the store but not yet here.
-    return [SceneInfo(id=i, triples=s.store.size(i), plannable=s.plannable(i)) for i in sorted(s.ids)]
+    return [SceneInfo(id=i, triples=s.store.size(i), plannable=s.plannable(i)) for i in s.scene_ids()]
 
 
 @router.post("", status_code=201, summary="Create a scene",
@@ -101,15 +101,21 @@ def _create_from_body(s: Service, scene: str, kind: str, raw: bytes, response: R
 
 
 def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response: Response) -> SceneCreated:
+    if builtin is not None:
+        s.refuse_shared("builtin", "scenes simulated from a built-in scene")
     with s.lock, s.scene_lock(scene):
-        if scene in s.ids:
-            raise Problem(409, "scene-exists", "Scene exists", f"id: a scene {scene!r} exists already; PATCH or "
-                          "DELETE it", part="id", scene=scene)
+        if s.exists(scene):
+            raise kb_problem(SceneExists(scene), "id")
         if builtin is not None:
             s.simulate(scene, builtin.builtin, builtin.seed)
         else:
+            tx = Transaction(scene)
+            tx.clear()
+            tx.add_all(triples)
+            if s.shared:  # another process may make the scene meanwhile: the store's write lock decides
+                tx.must_exist = False
             try:
-                s.store.replace(scene, triples, source="body")
+                s.store.commit(tx, source="body")
             except KBError as e:
                 raise kb_problem(e, "body") from None
         s.ids.add(scene)
@@ -146,7 +152,10 @@ def patch_scene(body: PatchIn, s: ServiceDep, scene: SceneDep) -> PatchOut:
             except Exception as e:  # noqa: BLE001 - rdflib's parsers raise many kinds on malformed input
                 raise Problem(400, "rdf-syntax", "RDF syntax error", f"{part}: cannot read it as {body.format}: {e}",
                               part=part) from None
-    # The check and the commit under the scene's lock: a DELETE is either wholly before (404) or after.
+    # The check and the commit under the scene's lock: a DELETE is either wholly before (404) or after. (With a
+    # shared store, a DELETE through another process too: the store checks that the scene is still there.)
+    if s.shared:
+        tx.must_exist = True
     with s.locked(scene):
         try:
             report = s.store.commit(tx, source="PATCH body")
