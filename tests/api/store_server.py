@@ -18,11 +18,12 @@ STARTUP_S = 30
 
 
 def oxigraph_binary() -> str:
-    """The `oxigraph` command of this venv (the oxigraph package, in the api extra); the test is skipped without it."""
+    """The `oxigraph` command of this venv (the oxigraph package, in the api extra, which `make test` installs): a
+    failure without it, not a skip, so that a broken install cannot pass for a tested shared store."""
     here = Path(sys.executable).with_name("oxigraph")
     found = str(here) if here.is_file() else shutil.which("oxigraph")
     if found is None:
-        pytest.skip("no `oxigraph` command: pip install oxigraph==0.5.13 (the api extra) to test the shared store")
+        pytest.fail("no `oxigraph` command: pip install oxigraph==0.5.13 (the api extra) to test the shared store")
     return found
 
 
