@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+import numpy as np
+
 from affordkb.execution.executive import Execution, Executive
 from affordkb.execution.knowledge import StoreKB
 from affordkb.execution.monitor import ExecutionMonitor
@@ -112,7 +114,8 @@ class Pipeline(PerceivedScene):
         out, seen = [], set()
         if self.graph is not None and self._graph_episode == self._episode:
             for o in self.graph.objects:
-                at = self._hand_position() if o.name == held else o.position
+                # Where its points lay, as a detection is placed (association.centroid), not its box's centre.
+                at = self._hand_position() if o.name == held else np.median(o.points, axis=0)
                 out.append(point(o.name, o.category, at, gates["association_gate"]))
                 seen.add(o.name)
         for t in self.layout.told:
@@ -219,7 +222,7 @@ class Pipeline(PerceivedScene):
         simulator's, or the tracker's), the scene graph perceived last (see
         :class:`~affordkb.execution.monitor.ExecutionMonitor`)."""
         if self.poses == "tracker":
-            poses = self.tracked_poses()
+            poses = self.tracked_poses(need=obj)
         else:
             from affordkb.sim.poses import SimPoses
 
@@ -230,10 +233,13 @@ class Pipeline(PerceivedScene):
             mon = w.watch(mon)
         return mon
 
-    def tracked_poses(self):
+    def tracked_poses(self, need: str | None = None):
         """This episode's pose tracker on the camera (made on first use, initialised on a first frame): one track
         per object, model-based from the objects' meshes exported once to files; estimates go into the scene's
-        graph as akb:PoseEstimate nodes."""
+        graph as akb:PoseEstimate nodes. ``need``: an object the tracker must track (the one a monitor watches);
+        a tracker started on a look that missed it starts again on a new look."""
+        if self.tracked is not None and need is not None and need not in self.tracked.trackers:
+            self.tracked = None
         if self.tracked is None:
             import tempfile
 
@@ -253,7 +259,13 @@ class Pipeline(PerceivedScene):
             # What is tracked is what perception saw, with the category it grounded: the last scene graph, when it
             # is of this episode, else (a new attempt after a reset) what the robot sees when it looks again now.
             # Each is registered to the mesh file of its instance or category.
-            if self.graph is None or self._graph_episode != self._episode:
+            # A missed detection (the detector's noise) is looked for again, as a robot looks again before it acts.
+            from affordkb.pose.params import pose_params
+
+            for _ in range(1 + pose_params().source.look_again):
+                stale = self.graph is None or self._graph_episode != self._episode
+                if not stale and (need is None or need in {o.name for o in self.graph.objects}):
+                    break
                 self.perceive(time_s=float(self.env.sim.data.time))
             seen_objects = self.graph.objects
             cats = {o.name: o.category for o in seen_objects}

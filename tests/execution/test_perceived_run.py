@@ -103,3 +103,17 @@ def test_after_a_reset_the_tracker_starts_on_a_new_look_named_as_the_task_names_
     assert set(tracked.trackers) == {o.name for o in p.graph.objects}
     assert OBJ in tracked.names
     assert all(d.name is None for d in p.detector().detect(p.frame))
+
+
+def test_a_tracker_that_does_not_track_the_watched_object_starts_again_on_a_new_look(perceived):
+    """A monitor needs a track of the object it watches: a tracker started on a look that missed it (the
+    detector's noise drops a detection now and then) is made again on new looks, up to look_again more."""
+    p = perceived
+    p.reset()
+    p.perceive(target=OBJ)
+    first = p.tracked_poses()
+    assert p.tracked_poses(need=OBJ) is first  # it tracks the mug: kept
+    graph = p.graph
+    again = p.tracked_poses(need="cup9")  # no such object: looked for again, then tracked without it
+    assert again is not first and p.graph is not graph
+    assert "cup9" not in again.trackers and OBJ in again.trackers

@@ -57,7 +57,8 @@ def builder():
                                             ("put_mug_in_microwave", 0)])
 def test_a_perceived_scene_graph_names_the_tasks_objects_as_they_are(builder, task, seed):
     """Judged against the segmentation (outside the decisions): every object the task names that the graph holds
-    is the object of that name, and no detection the perceived detector gives carries a name."""
+    is the object of that name, and no detection the perceived detector gives carries a name; a second look
+    names everything as the first did."""
     from affordkb.perception.sources import frame_from_sim
     from affordkb.pipeline import Pipeline
     from affordkb.tasks.scenes import layout_from_spec
@@ -72,14 +73,22 @@ def test_a_perceived_scene_graph_names_the_tasks_objects_as_they_are(builder, ta
         assert all(d.name is None for d in p.detector().detect(truth))
         told = {t.name for t in ts.layout.told}
         assert ts.target in told
-        named = 0
-        for o in graph.objects:
+        def really(o):  # the simulator's instance under most of the object's mask
             ids, n = np.unique(truth.instance_ids[o.mask], return_counts=True)
-            really = truth.instance_names.get(int(ids[np.argmax(n)]))
-            if o.name in told or really in told:
-                assert o.name == really, f"the graph's {o.name} is {really}"
+            return truth.instance_names.get(int(ids[np.argmax(n)]))
+
+        named = 0
+        first = {o.name: really(o) for o in graph.objects}
+        for name, instance in first.items():
+            if name in told or instance in told:
+                assert name == instance, f"the graph's {name} is {instance}"
                 named += 1
         assert named >= 2
+        # Looked at again, each object is the one the last look showed there, distractors too (a detection the
+        # first look's noise dropped is a new name).
+        again = {o.name: really(o) for o in p.perceive(target=ts.target).objects}
+        assert {n: i for n, i in again.items() if n in first} == {n: i for n, i in first.items() if n in again}
+        assert len(set(again) & set(first)) >= len(first) - 1
     finally:
         if p.env is not None:
             p.env.close()
