@@ -20,6 +20,26 @@ AKB = "https://w3id.org/affordkb#"
 PROBLEM = "application/problem+json"
 
 
+def kill9(proc: subprocess.Popen | None) -> None:
+    """SIGKILL a child server and reap it (what a crash does)."""
+    assert proc is not None
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+
+
+def stop(proc: subprocess.Popen | None, out=None) -> None:  # noqa: ANN001 - the log file object, or None
+    """Stop a child server (SIGTERM, then SIGKILL after 10 s) if it runs, and close its log file."""
+    if proc is not None and proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)
+    if out is not None and not out.closed:
+        out.close()
+
+
 def assert_problem(r: httpx.Response, status: int, kind: str) -> dict:
     """r is a problem+json of this status and problem type, with a detail; its body."""
     assert r.status_code == status, r.text
@@ -71,17 +91,7 @@ class Server:
         return httpx.Client(base_url=self.url, headers=headers, timeout=timeout)
 
     def kill9(self) -> None:
-        assert self.proc is not None
-        self.proc.send_signal(signal.SIGKILL)
-        self.proc.wait(timeout=10)
+        kill9(self.proc)
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
-        if getattr(self, "_out", None):
-            self._out.close()
+        stop(self.proc, getattr(self, "_out", None))

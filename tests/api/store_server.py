@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -12,7 +11,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from api_server import free_port
+from api_server import free_port, kill9, stop
 
 STARTUP_S = 30
 
@@ -64,18 +63,8 @@ class OxigraphServer:
         return r.json()["results"]["bindings"]
 
     def kill9(self) -> None:
-        assert self.proc is not None
-        self.proc.send_signal(signal.SIGKILL)
-        self.proc.wait(timeout=10)
+        kill9(self.proc)
         self._out.close()
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
-        if getattr(self, "_out", None) and not self._out.closed:
-            self._out.close()
+        stop(self.proc, getattr(self, "_out", None))

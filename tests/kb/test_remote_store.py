@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from exact_terms import MUG, RDFS_LABEL, tricky
 from rdflib import RDF, BNode, Literal, URIRef
 from rdflib.namespace import XSD
 
@@ -39,9 +40,6 @@ sys.path.insert(0, str(_API))
 OxigraphServer = _load("store_server", _API / "store_server.py").OxigraphServer
 
 LEXICAL = (Path(__file__).with_name("test_mirror_lexical.py")).read_text().split('TURTLE = """', 1)[1].split('"""')[0]
-RDFS_LABEL = URIRef("http://www.w3.org/2000/01/rdf-schema#label")
-MUG = [(AKB.mug0, RDF.type, AKB.Mug), (AKB.mug0, AKB.hasPart, AKB.mug0_handle), (AKB.mug0_handle, RDF.type, AKB.Handle),
-       (AKB.mug0, AKB.mass, Literal(0.35))]
 
 
 @pytest.fixture(scope="module")
@@ -56,23 +54,11 @@ def locks(tmp_path):
     return tmp_path / "locks"
 
 
-def _edge(b, score: str):
-    return [(b, RDF.type, AKB.CollisionRisk), (b, AKB.source, AKB.mug0), (b, AKB.target, AKB.mug0),
-            (b, AKB.riskScore, Literal(score, datatype=XSD.double))]
-
-
 def test_a_write_in_one_copy_reaches_another_and_a_fresh_mirror_exactly(oxigraph, locks, engine, scene_id):
     """IRIs, blank-node labels, language tags, datatypes and escapes cross the wire (blank nodes as skolem IRIs)
     and come back the same in another process's copy, and in a mirror filled from the server."""
     a, b = BNode("edge7"), BNode()
-    triples = MUG + _edge(a, "0.85") + _edge(b, "0.5") + [
-        (AKB.mug0, RDFS_LABEL, Literal("tasse à café", lang="fr")),
-        (AKB.mug0, URIRef("http://www.w3.org/2000/01/rdf-schema#comment"),
-         Literal('say "hi"\nnew line \\ ok \\u0041 \x00 \x7f \t\r')),
-        (AKB.mug0, AKB.centreOfMass, Literal("0 0 0.05", datatype=AKB.Vector3)),
-        (AKB.mug0, URIRef("http://example.org/x#count"), Literal(3)),
-        (AKB.mug0, URIRef("http://example.org/x#ok"), Literal(True)),
-    ]
+    triples = tricky(a, b)
     writer = RemoteStore(oxigraph.url, engine=engine, lock_dir=locks)
     reader = RemoteStore(oxigraph.url, lock_dir=locks)
     writer.add(scene_id, triples)

@@ -1,5 +1,6 @@
 """The store: transactions, formats, the on-disk store, and the exact mirror into Prolog."""
 
+from exact_terms import MUG, RDFS_LABEL, edge, tricky
 from rdflib import RDF, BNode, Graph, Literal, URIRef
 from rdflib.compare import isomorphic
 from rdflib.namespace import XSD
@@ -7,13 +8,6 @@ from rdflib.namespace import XSD
 from affordkb.kb.errors import KBError
 from affordkb.kb.namespace import AKB, scene_graph_iri
 from affordkb.kb.store import Store
-
-MUG = [
-    (AKB.mug0, RDF.type, AKB.Mug),
-    (AKB.mug0, AKB.hasPart, AKB.mug0_handle),
-    (AKB.mug0_handle, RDF.type, AKB.Handle),
-    (AKB.mug0, AKB.mass, Literal(0.35)),
-]
 
 
 def test_round_trip_is_exact(store, scene_id):
@@ -119,12 +113,6 @@ def test_removing_a_plain_literal_keeps_its_language_twin(store, scene_id):
 
 
 # ---------------------------------------------------------------------- on disk (Oxigraph)
-RDFS_LABEL = URIRef("http://www.w3.org/2000/01/rdf-schema#label")
-
-
-def _edge(b, score: str):
-    return [(b, RDF.type, AKB.CollisionRisk), (b, AKB.source, AKB.mug0), (b, AKB.target, AKB.mug0),
-            (b, AKB.riskScore, Literal(score, datatype=XSD.double))]
 
 
 def test_on_disk_round_trip_is_exact_across_restart(tmp_path, engine, scene_id):
@@ -132,14 +120,7 @@ def test_on_disk_round_trip_is_exact_across_restart(tmp_path, engine, scene_id):
     it and a reopening, in the store and in the mirror rebuilt from it. (Oxigraph keeps numbers by value:
     "0.850"^^xsd:double comes back as "0.85", so the numbers here are written in their canonical form.)"""
     a, b = BNode("edge7"), BNode()
-    triples = MUG + _edge(a, "0.85") + _edge(b, "0.5") + [
-        (AKB.mug0, RDFS_LABEL, Literal("tasse à café", lang="fr")),
-        (AKB.mug0, URIRef("http://www.w3.org/2000/01/rdf-schema#comment"),
-         Literal('say "hi"\nnew line \\ ok \\u0041 \x00 \x7f \t\r')),
-        (AKB.mug0, AKB.centreOfMass, Literal("0 0 0.05", datatype=AKB.Vector3)),
-        (AKB.mug0, URIRef("http://example.org/x#count"), Literal(3)),
-        (AKB.mug0, URIRef("http://example.org/x#ok"), Literal(True)),
-    ]
+    triples = tricky(a, b)
     s1 = Store(directory=tmp_path, engine=engine)
     s1.add(scene_id, triples)
     with s1.transaction(scene_id) as tx:  # one edge's score changes; the other blank node keeps its own
@@ -179,7 +160,7 @@ def test_on_disk_each_write_is_one_oxigraph_transaction(tmp_path, engine, scene_
     store._oxigraph = store.dataset.store._store = spy  # what Store writes through and what rdflib reads through
     old = [(URIRef(f"urn:x:{i}"), RDFS_LABEL, Literal(f"old {i}")) for i in range(600)]
     new = [(URIRef(f"urn:x:{i}"), RDFS_LABEL, Literal(f"new {i}")) for i in range(600)]
-    for write in (lambda: store.add(scene_id, MUG + old + _edge(BNode(), "0.5")),
+    for write in (lambda: store.add(scene_id, MUG + old + edge(BNode(), "0.5")),
                   lambda: store.commit(_tx(scene_id, add=new, remove=old)),
                   lambda: store.replace(scene_id, MUG),
                   lambda: store.add(scene_id + "_empty", []),
