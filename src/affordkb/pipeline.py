@@ -125,8 +125,9 @@ class Pipeline(PerceivedScene):
 
     def _hand_position(self):
         """The grip site's position: the robot's own end-effector pose, which it may read."""
-        ctrl = self.env.robots[0].composite_controller.part_controllers["right"]
-        return self.env.sim.data.site_xpos[self.env.sim.model.site_name2id(ctrl.ref_name)].copy()
+        from affordkb.sim.arm import grip_site
+
+        return self.env.sim.data.site_xpos[grip_site(self.env)].copy()
 
     def use_perception(self, mode: str) -> None:
         """Switch the perception mode (see the constructor) for what comes next: perceive again before planning."""

@@ -140,7 +140,7 @@ class TrackedPoses:
         seen = self._associate(frame, detections)
         estimates: list[PoseEstimate] = []
         for name, tracker in self.trackers.items():
-            det = seen.get(name)
+            det, at = seen.get(name, (None, None))
             if det is None:
                 pose = tracker.predict(now)
                 self.statuses[name].append("not detected")
@@ -154,16 +154,19 @@ class TrackedPoses:
             if pose is not None:
                 self._held[name] = pose
             if det is not None:
-                at = centroid(frame, det.mask)
-                self._seen_at[name] = (np.linalg.inv(pose)[:3, :3] @ at + np.linalg.inv(pose)[:3, 3], True) \
-                    if pose is not None else (at, False)
+                if pose is None:
+                    self._seen_at[name] = (at, False)
+                else:
+                    inv = np.linalg.inv(pose)
+                    self._seen_at[name] = (inv[:3, :3] @ at + inv[:3, 3], True)
         if estimates and self.on_estimates is not None:
             self.on_estimates(estimates)
 
-    def _associate(self, frame: RGBDFrame, detections: list[Detection]) -> dict[str, Detection]:
-        """Track name -> its detection in this frame: by name where the detector names them, else by label and
-        the track's predicted position (within ``associate_within_m``)."""
-        named = {d.name: d for d in detections if d.name in self.trackers}
+    def _associate(self, frame: RGBDFrame, detections: list[Detection]
+                   ) -> dict[str, tuple[Detection, np.ndarray]]:
+        """Track name -> its detection in this frame and where that lies (its points' centroid): by name where
+        the detector names them, else by label and the track's predicted position (``associate_within_m``)."""
+        named = {d.name: (d, centroid(frame, d.mask)) for d in detections if d.name in self.trackers}
         anonymous = [d for d in detections if d.name is None]
         if not anonymous:
             return named
@@ -178,8 +181,9 @@ class TrackedPoses:
             else:
                 expected.append(point(name, self.labels.get(name), at, gate))
         kinds = [d.label for d in anonymous]
-        for i, name in associate(kinds, [centroid(frame, d.mask) for d in anonymous], expected).items():
-            named[name] = anonymous[i]
+        at = [centroid(frame, d.mask) for d in anonymous]
+        for i, name in associate(kinds, at, expected).items():
+            named[name] = (anonymous[i], at[i])
         return named
 
     def _expected_at(self, name: str) -> np.ndarray | None:

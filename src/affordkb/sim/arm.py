@@ -20,6 +20,16 @@ LIMIT_MARGIN = 0.05  # rad kept from every joint limit
 ROT_WEIGHT = 0.2  # m per rad: weighs orientation against position error in the IK residual
 
 
+def arm_controller(env):  # noqa: ANN001, ANN201 - robosuite's env and its arm controller
+    """The arm's controller (robosuite's "right" part of the Panda's composite controller)."""
+    return env.robots[0].composite_controller.part_controllers["right"]
+
+
+def grip_site(env) -> int:  # noqa: ANN001 - robosuite's env
+    """The id of the grip site, the point the arm controller and the IK place: the robot's own end effector."""
+    return env.sim.model.site_name2id(arm_controller(env).ref_name)
+
+
 def _arm(env):
     robot = env.robots[0]
     return (np.array(robot._ref_arm_joint_pos_indexes), np.array(robot._ref_arm_joint_vel_indexes),
@@ -45,7 +55,7 @@ def solve_ik(env, pos, rot, *, seeds: int = 24, tol_pos: float = 5e-4, tol_rot: 
     """
     m = env.sim.model._model
     qidx, vidx, _, jidx = _arm(env)
-    site = env.sim.model.site_name2id(env.robots[0].composite_controller.part_controllers["right"].ref_name)
+    site = grip_site(env)
     lo = m.jnt_range[jidx, 0] + LIMIT_MARGIN
     hi = m.jnt_range[jidx, 1] - LIMIT_MARGIN
     scratch = mujoco.MjData(m)

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from affordkb.sim.arm import grip_site
 from affordkb.sim.oracle import oracle_read, outside
 
 
@@ -145,8 +146,7 @@ class SlipTracker:
     def __init__(self, env, obj: str):
         self.env = env
         self.obj = obj
-        c = env.robots[0].composite_controller.part_controllers["right"]
-        self._sid = env.sim.model.site_name2id(c.ref_name)
+        self._sid = grip_site(env)
         self._ref = self._relative()
         self._max = (0.0, 0.0)
         self._last = (0.0, 0.0)

@@ -133,7 +133,7 @@ def _rotvec(rot: np.ndarray) -> np.ndarray:
 
 def hold_action(env) -> np.ndarray:
     """An action that holds the arm where it is (absolute pose = measured pose) with the gripper open."""
-    c = env.robots[0].composite_controller.part_controllers["right"]
+    c = arm.arm_controller(env)
     c.update(force=True)
     return np.concatenate([c.ref_pos, _rotvec(c.ref_ori_mat), [OPEN]])
 
@@ -160,8 +160,8 @@ class Skills:
         self.steps = 0
         self.grip = OPEN
         self.grasp: Pose | None = None  # the grasp the running pick goes for, for the step hook
-        self._ctrl = env.robots[0].composite_controller.part_controllers["right"]
-        self._site = env.sim.model.site_name2id(self._ctrl.ref_name)
+        self._ctrl = arm.arm_controller(env)
+        self._site = arm.grip_site(env)
         self._cmd = self.current_pose()
         self._v = self.p.max_linear_speed / self.p.freq
         self._w = self.p.max_angular_speed / self.p.freq
