@@ -235,13 +235,13 @@ class SceneBuilder:
             raise PlacementError(f"fixture {name} at {xy} overlaps an object already placed or the arm")
         pl = Placement(name, (float(xy[0]), float(xy[1]), self._top), yaw_quat(yaw), "table")
         self._placed.append(_Placed(model, pl, fp, "table"))
-        (x0, x1), (y0, y1) = told if told is not None else ((xy[0], xy[0]), (xy[1], xy[1]))
-        self._tell(model, (x0, y0), (x1, y1))
+        self._tell(model, told if told is not None else ((xy[0], xy[0]), (xy[1], xy[1])))
         return name
 
-    def _tell(self, model: ObjectModel, lo, hi) -> None:
-        self._told.append(Told(model.name, model.category, (float(lo[0]), float(lo[1])),
-                               (float(hi[0]), float(hi[1]))))
+    def _tell(self, model: ObjectModel, box: tuple[tuple[float, float], tuple[float, float]]) -> None:
+        """Record what the robot is told of ``model``: the box ((x0, x1), (y0, y1)) it was put in."""
+        (x0, x1), (y0, y1) = box
+        self._told.append(Told(model.name, model.category, (float(x0), float(y0)), (float(x1), float(y1))))
 
     def add(
         self,
@@ -280,7 +280,7 @@ class SceneBuilder:
                 r = _radius(next(p.model for p in self._placed if p.model.name == inside[0]))
                 told = ((host.lo[0] - r, host.hi[0] + r), (host.lo[1] - r, host.hi[1] + r))
             if told is not None:
-                self._tell(model, (told[0][0], told[1][0]), (told[0][1], told[1][1]))
+                self._tell(model, told)
             return name
         gap = self.params.scene.placement_gap / 2
         (x0, x1), (y0, y1) = self.params.region(region)
@@ -291,7 +291,7 @@ class SceneBuilder:
             a = float(self.rng.uniform(0, 2 * np.pi)) if yaw is None else yaw
             fp = _footprint(model, x, y, a, gap)
             if self._free(fp, "table") and not self._under_hand(model, x, y, self._top, a):
-                self._tell(model, (told[0][0], told[1][0]), (told[0][1], told[1][1]))
+                self._tell(model, told)
                 return self._commit(model, x, y, self._top, a, fp, "table")
             if xy is not None:
                 raise PlacementError(f"{name} at {xy} overlaps an object already placed or the arm")
