@@ -59,7 +59,7 @@ def measure(builder: SceneGraphBuilder, env, cams: Cameras, rows: list, table: l
         truth = object_geometry(env, o.name)
         old = box_mass_model(o, None)[1]
         geom = perceived_geometry(o, graph.support, builder.know)
-        uniform = hull_mass({str(k): m.vertices for k, (_p, m) in enumerate(truth.all_pieces)})[1]
+        uniform = hull_mass({str(k): [m.vertices] for k, (_p, m) in enumerate(truth.all_pieces)})[1]
         rows.append((str(o.category).split("#")[-1], float(np.linalg.norm(o.centre_of_mass - truth.com)),
                      float(np.linalg.norm(old - truth.com)), box_iou(geom.bounds, truth.bounds),
                      float(np.linalg.norm(o.centre_of_mass - uniform)), f"{where} {o.name}"))

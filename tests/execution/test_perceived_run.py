@@ -117,3 +117,29 @@ def test_a_tracker_that_does_not_track_the_watched_object_starts_again_on_a_new_
     again = p.tracked_poses(need="cup9")  # no such object: looked for again, then tracked without it
     assert again is not first and p.graph is not graph
     assert "cup9" not in again.trackers and OBJ in again.trackers
+
+
+def test_a_perceived_bowl_is_held_by_its_wall(engine):
+    """A bowl is wider than the open hand: filled in as a solid it has no grasp at all. Completed as the open
+    vessel the KB says it is (perception.completion.vessel_wall), the hand closes on its wall and lifts it."""
+    from affordkb.pipeline import Pipeline
+    from affordkb.sim import measure
+    from affordkb.sim.oracle import outside
+    from affordkb.sim.scene import single_object_scene
+
+    p = Pipeline("bowl_perceived", engine=engine, encoder="lexical", layout=single_object_scene("Bowl", seed=3),
+                 target="bowl0")
+    try:
+        p.reset()
+        p.perceive(target="bowl0")
+        plan, target, _checker = p.plan("pick_and_place", "bowl0", "full")
+        assert len(target.pieces["body"]) > 1  # a wall of segments, not one hull
+        assert plan.ranked, plan.rejected
+        r = p.execute(plan)
+        assert r.success, r.log
+        with outside("the judge"):
+            assert measure.grasp_held(p.env, "bowl0")
+    finally:
+        if p.env is not None:
+            p.env.close()
+        p.store.drop(p.scene)

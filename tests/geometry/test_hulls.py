@@ -44,7 +44,7 @@ def test_flat_points_get_a_thickness_everywhere():
     assert d == pytest.approx(0.01 - 1e-4, abs=1e-6)
     # A perceived flat part: a mesh, a mass, and the same hull through ObjectGeometry.from_points.
     assert hull_mesh(SHEET).volume == pytest.approx(h.volume)
-    vol, com = hull_mass({"body": SHEET})
+    vol, com = hull_mass({"body": [SHEET]})
     assert vol == pytest.approx(h.volume) and com[2] == pytest.approx(0.4 + MIN_THICKNESS / 2, abs=1e-4)
     g = ObjectGeometry.from_points("sheet", {"body": SHEET}, com)
     assert g.parts["body"].volume == pytest.approx(h.volume)

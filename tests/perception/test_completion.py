@@ -197,6 +197,41 @@ def test_mug_body_is_mirrored_and_its_handle_is_not(know):
     assert hv[:, 2].min() > TOP + 0.01
 
 
+def bowl(r_out=0.06, r_in=0.05, height=0.05, floor=0.008) -> trimesh.Trimesh:
+    wall = trimesh.creation.annulus(r_min=r_in, r_max=r_out, height=height, sections=64)
+    wall.apply_translation((0.0, 0.0, height / 2))
+    base = trimesh.creation.cylinder(radius=r_in + 0.001, height=floor, sections=64)
+    base.apply_translation((0.0, 0.0, floor / 2))
+    return standing(trimesh.util.concatenate([wall, base]))
+
+
+def test_an_open_vessel_is_completed_as_a_wall_and_a_floor_not_a_solid(know):
+    from affordkb.kb.params import param
+
+    r_out, h = 0.06, 0.05
+    obj, support = perceived(know, [bowl(r_out, height=h)], {"body": 0}, "bowl0", AKB.Bowl)
+    geom = perceived_geometry(obj, support, know)
+    assert len(geom.pieces["body"]) == int(param("vessel_wall_segments")) + 1  # the wall's segments and the floor
+    span = np.ptp(geom.bounds[:, :2], axis=0)
+    assert np.all(np.abs(span - 2 * r_out) < 0.012)  # the whole circle, the far side too
+    # Down the axis the line meets only the floor; across the middle it meets the wall twice, and nothing between.
+    down = geom.spans(np.array([0.0, 0.0, TOP + 0.2]), np.array([0.0, 0.0, -1.0]))[0]
+    assert len(down) == 1 and 0.2 - down[0].t_in < 0.02  # it enters at the floor's top, under 2 cm
+    across = geom.spans(np.array([-0.2, 0.0, TOP + h / 2]), np.array([1.0, 0.0, 0.0]))[0]
+    assert len(across) == 2
+    wall = know.wall_thickness(AKB.Bowl)
+    assert all(s.t_out - s.t_in < wall + 0.004 for s in across)
+    # Its centre of mass is the shell's, low in the bowl: a filled puck's would be at half its height.
+    assert geom.com[2] - TOP < 0.4 * h
+    assert np.linalg.norm(geom.com[:2]) < 0.01
+
+
+def test_a_round_object_the_kb_does_not_call_a_vessel_stays_one_solid_piece(know):
+    assert know.wall_thickness(AKB.Can) is None
+    obj, support = perceived(know, [cylinder()], {"body": 0}, "can0", AKB.Can)
+    assert len(perceived_geometry(obj, support, know).pieces["body"]) == 1
+
+
 def test_object_without_parts_is_keyed_by_its_name(know):
     obj, support = perceived(know, [cylinder()], {"body": 0}, "can0", AKB.Can)
     obj.parts = []

@@ -48,6 +48,11 @@ class CategoryKnowledge:
     def symmetry(self, cls: URIRef) -> URIRef | None:
         return self._first(cls, AKB.typicalSymmetry)
 
+    def wall_thickness(self, cls: URIRef) -> float | None:
+        """The wall thickness (m) of the category's open vessels, or None when it is not one the KB knows as such."""
+        w = self._first(cls, AKB.typicalWallThickness)
+        return float(w.toPython()) if w is not None else None
+
     def parts(self, cls: URIRef) -> set[URIRef]:
         return {p for c in self.lineage(cls) for p in self.kb.objects(c, AKB.typicalPart)}
 

@@ -12,10 +12,13 @@ mass (eq. 3), so perception completes each part from what the knowledge base say
 3. a round part (its category rotationally symmetric, or a mug's or cup's body) standing on its axis is
    mirrored through that axis, a circle fitted on its footprint's rim (:func:`complete`, :func:`axis_centre`);
 4. everything is extended straight down to the support: what hides below a seen surface is taken as
-   occupied, because objects stand on the table.
+   occupied, because objects stand on the table;
+5. except in an open vessel (the KB gives its category a typical wall thickness, as a bowl's): a round part of
+   one is a wall of that thickness around the fitted axis, and its body a floor under it
+   (:func:`vessel_wall`). Filled in, a bowl is a solid puck wider than the open hand, with no rim to grasp.
 
-The completed hull of each part (one convex piece per part) gives the object's geometry for the planner
-(:func:`perceived_geometry`) and its centre of mass, the hulls' volume-weighted centroid: one material of
+The completed parts (one convex piece per part, a vessel's wall several) give the object's geometry for the
+planner (:func:`perceived_geometry`) and its centre of mass, the pieces' volume-weighted centroid: one material of
 uniform density per object, as the paper assumes, so the density cancels (a knife's steel blade and wooden
 handle do not share one: bench/com_error.py measures what that costs). The thresholds are data in
 kb/params.ttl (``support_*``, ``cluster_*``, ``axis_rim_width``, ``upright_max_elongation``).
@@ -163,7 +166,8 @@ def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
             shares its body's axis); default: :func:`axis_centre` of these points.
         drop: Extend the part down to the support (every part but a handle: see :func:`completed_parts`).
 
-    What this gets wrong: the hull is convex and solid, so a hollow mug or bowl is filled in (its centroid
+    What this gets wrong: the hull is convex and solid, so a hollow mug is filled in (a bowl is not: see
+    :func:`vessel_wall`) (its centroid
     sits higher than the shell's, its volume and hence mass are too large); an overhang (a lid's rim, a
     handle's lower bar) is taken to stand on the table; a mug's handle is not round, so only its body is
     mirrored and the handle's hidden side stays missing; an object on a plate or in a basket is extended
@@ -253,26 +257,74 @@ def short_name(obj: PerceivedObject, part_name: str) -> str:
     return part_name[len(prefix):] if part_name.startswith(prefix) else part_name
 
 
-def completed_parts(obj: PerceivedObject, support: SupportPlane, know: CategoryKnowledge) -> dict[str, np.ndarray]:
-    """Each perceived part's completed points by short name (the object's own name when it has no parts:
-    the planner's part_iri takes that for the object itself).
+def completed_parts(obj: PerceivedObject, support: SupportPlane,
+                    know: CategoryKnowledge) -> dict[str, list[np.ndarray]]:
+    """Each perceived part's completed convex pieces (the points of each) by short name (the object's own name
+    when it has no parts: the planner's part_iri takes that for the object itself).
 
     The round parts share one axis, fitted on the body's footprint when there is a body (a neck's or a
     handle's few points would place it badly), else on the object's; they are mirrored only when that
-    footprint is :func:`upright` (a screwdriver is round about its own axis, and lies on the table).
+    footprint is :func:`upright` (a screwdriver is round about its own axis, and lies on the table). A part
+    is one piece, except the round parts of an open vessel (:func:`vessel_wall`).
     """
     pieces = [(short_name(obj, p.name), p.cls, p.points) for p in obj.parts] or [(obj.name, None, obj.points)]
     base = seen_part(next((p.points for p in obj.parts if know.is_a(p.cls, AKB.Body)), obj.points), support)
     stands = upright(base)
     centre = axis_centre(base) if stands else None
+    wall = know.wall_thickness(obj.category) if stands else None
     out = {}
     for name, cls, pts in pieces:
         seen = seen_part(pts, support)
         # A handle is the overhang: taken down to the table it becomes a slab no gripper closes on (a mug's),
         # and one lying on the table (a knife's) is its own few millimetres anyway. Every other part is.
         drop = cls is None or not know.is_a(cls, AKB.Handle)
-        out[name] = complete(seen, support, stands and round_part(know, obj.category, cls), centre, drop)
+        round_ = stands and round_part(know, obj.category, cls)
+        if round_ and wall is not None and len(seen) >= MIN_POINTS:
+            # The body (or the object taken whole) stands on the table and holds the floor; a rim is its own band.
+            standing = cls is None or know.is_a(cls, AKB.Body)
+            out[name] = vessel_wall(seen, support, centre, wall, standing)
+        else:
+            out[name] = [complete(seen, support, round_, centre, drop)]
     return out
+
+
+def vessel_wall(points: np.ndarray, support: SupportPlane, centre: np.ndarray, wall: float,
+                standing: bool) -> list[np.ndarray]:
+    """The convex pieces of a round open vessel's part: a wall ``wall`` thick around the vertical axis through
+    ``centre``, from the part's lowest seen point (``standing``: from the support, with a floor) to its highest.
+
+    The wall's outer radius is the 95th percentile of the points' distances from the axis: the near wall's
+    outside and the far rim's top edge are the farthest points a camera above sees, and the percentile keeps
+    the depth noise's outliers out. The floor reaches up to the lowest point seen inside the wall (the bowl's
+    floor, seen through its opening), or is one wall thick when none is seen. Each wall segment is a prism
+    whose outer face is tangent to the circle (kb/params.ttl vessel_wall_segments), so the wall covers the
+    circle rather than cutting its chords.
+    """
+    pts = np.asarray(points, dtype=float)
+    c = np.asarray(centre, dtype=float)
+    r = np.linalg.norm(pts[:, :2] - c, axis=1)
+    outer = float(np.percentile(r, 95))
+    inner = max(outer - wall, 0.0)
+    top = float(pts[:, 2].max())
+    n = int(param("vessel_wall_segments"))
+    edges = 2 * np.pi * (np.arange(n + 1) - 0.5) / n
+    out_r = outer / np.cos(np.pi / n)
+
+    def ring(radius: float, angles: np.ndarray) -> np.ndarray:
+        return c + radius * np.column_stack([np.cos(angles), np.sin(angles)])
+
+    def prism(xy: np.ndarray, z_hi: float) -> np.ndarray:
+        lo = support.height(xy) if standing else np.full(len(xy), pts[:, 2].min())
+        return np.vstack([np.column_stack([xy, lo]), np.column_stack([xy, np.maximum(np.full(len(xy), z_hi), lo)])])
+
+    pieces = [prism(np.vstack([ring(inner, edges[k:k + 2]), ring(out_r, edges[k:k + 2])]), top) for k in range(n)]
+    if standing:
+        floor_z = support.height(c) + wall
+        seen_inside = pts[r < inner - wall]
+        if len(seen_inside):
+            floor_z = float(np.clip(seen_inside[:, 2].min(), floor_z, top))
+        pieces.append(prism(ring(out_r, edges[:-1]), floor_z))
+    return pieces
 
 
 def axis_centre(points: np.ndarray) -> np.ndarray:
@@ -316,11 +368,11 @@ def hull(points: np.ndarray) -> trimesh.Trimesh:
     return hull_mesh(points)
 
 
-def hull_mass(part_points: dict[str, np.ndarray]) -> tuple[float, np.ndarray]:
-    """Total volume (m^3) and volume-weighted centroid of the parts' convex hulls: the centre of mass of one
-    uniform material (where hulls overlap, as a neck's and a body's do at the shoulder, that volume counts
-    twice). Computed on qhull's facets directly: a mesh per part is the planner's to build."""
-    vols, cents = zip(*(_volume_centroid(*solid_hull(p)) for p in part_points.values()))
+def hull_mass(part_pieces: dict[str, list[np.ndarray]]) -> tuple[float, np.ndarray]:
+    """Total volume (m^3) and volume-weighted centroid of the parts' convex pieces (the points of each): the
+    centre of mass of one uniform material (where pieces overlap, as a neck's and a body's do at the shoulder,
+    that volume counts twice). Computed on qhull's facets directly: a mesh per piece is the planner's to build."""
+    vols, cents = zip(*(_volume_centroid(*solid_hull(p)) for ps in part_pieces.values() for p in ps))
     v = np.array(vols)
     return float(v.sum()), (v[:, None] * np.array(cents)).sum(axis=0) / v.sum()
 
@@ -336,11 +388,12 @@ def _volume_centroid(points: np.ndarray, h: ConvexHull) -> tuple[float, np.ndarr
 
 
 def perceived_geometry(obj: PerceivedObject, support: SupportPlane, know: CategoryKnowledge) -> ObjectGeometry:
-    """The object as the planner takes it: one completed convex hull per part, keyed by short part name, and
-    the hulls' centroid as its centre of mass (see :func:`completed_parts` and :func:`hull_mass`)."""
+    """The object as the planner takes it: the completed convex pieces of each part, keyed by short part name,
+    and their centroid as its centre of mass (see :func:`completed_parts` and :func:`hull_mass`)."""
     parts = completed_parts(obj, support, know)
-    hulls = {name: hull(pts) for name, pts in parts.items()}
-    return ObjectGeometry(obj.name, hulls, hull_mass(parts)[1], pieces={p: [h] for p, h in hulls.items()})
+    pieces = {name: [hull(p) for p in ps] for name, ps in parts.items()}
+    meshes = {name: ms[0] if len(ms) == 1 else trimesh.util.concatenate(ms) for name, ms in pieces.items()}
+    return ObjectGeometry(obj.name, meshes, hull_mass(parts)[1], pieces=pieces)
 
 
 def perceived_obstacles(objects: list[PerceivedObject], support: SupportPlane,

@@ -125,7 +125,8 @@ def mass_model(obj: PerceivedObject, density: float | None, support: SupportPlan
     of the parts' boxes (or the object's).
 
     The centre of mass is the part-volume-weighted centroid, which does not depend on the density when one
-    material makes the object. Both are solid: hollow objects weigh less than their material filling them.
+    material makes the object. Both are solid, but for an open vessel the KB knows (a bowl: its wall and floor,
+    perception.completion.vessel_wall): other hollow objects weigh less than their material filling them.
     """
     if support is not None and know is not None:
         vol, com = hull_mass(completed_parts(obj, support, know))
