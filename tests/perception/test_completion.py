@@ -232,6 +232,16 @@ def test_a_round_object_the_kb_does_not_call_a_vessel_stays_one_solid_piece(know
     assert len(perceived_geometry(obj, support, know).pieces["body"]) == 1
 
 
+def test_a_tool_handle_lying_on_the_table_is_completed_down_to_it(know):
+    """A camera above sees a lying handle's top and little of its sides: left where its points end, the hull
+    floats millimetres above the table and the fingers planned around it would close in the table."""
+    handle = standing(trimesh.creation.box(extents=(0.12, 0.02, 0.014)), (-0.06, 0.0))
+    blade = standing(trimesh.creation.box(extents=(0.1, 0.025, 0.002)), (0.05, 0.0))
+    obj, support = perceived(know, [handle, blade], {"handle": 0, "blade": 1}, "knife0", AKB.Knife, camera=ABOVE)
+    hv = perceived_geometry(obj, support, know).parts["handle"].vertices
+    assert hv[:, 2].min() == pytest.approx(TOP, abs=0.001)
+
+
 def test_object_without_parts_is_keyed_by_its_name(know):
     obj, support = perceived(know, [cylinder()], {"body": 0}, "can0", AKB.Can)
     obj.parts = []

@@ -275,9 +275,10 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
     out = {}
     for name, cls, pts in pieces:
         seen = seen_part(pts, support)
-        # A handle is the overhang: taken down to the table it becomes a slab no gripper closes on (a mug's),
-        # and one lying on the table (a knife's) is its own few millimetres anyway. Every other part is.
-        drop = cls is None or not know.is_a(cls, AKB.Handle)
+        # A mug's handle is an overhang: taken down to the table it becomes a slab no gripper closes on. A tool's
+        # lies on the table, and a camera above sees its top and little of its sides: it is taken down, as every
+        # other part is, or the fingers planned around its seen top would close below it, in the table.
+        drop = cls is None or not know.is_a(cls, AKB.Handle) or lying(seen, support)
         round_ = stands and round_part(know, obj.category, cls)
         if round_ and wall is not None and len(seen) >= MIN_POINTS:
             # The body (or the object taken whole) stands on the table and holds the floor; a rim is its own band.
@@ -286,6 +287,12 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
         else:
             out[name] = [complete(seen, support, round_, centre, drop)]
     return out
+
+
+def lying(points: np.ndarray, support: SupportPlane) -> bool:
+    """Whether a part lies on the support: nearly all of it (95 % of its points: the depth noise's outliers
+    aside) within resting_part_height of it."""
+    return len(points) > 0 and float(np.percentile(support.above(points), 95)) <= param("resting_part_height")
 
 
 def vessel_wall(points: np.ndarray, support: SupportPlane, centre: np.ndarray, wall: float,
