@@ -134,7 +134,10 @@ def test_the_report_names_the_code_that_made_its_rows_and_says_when_they_mix():
     assert "code abc1234," in report.markdown(one) and "code versions" not in report.markdown(one)
     mixed = one + [row("pick_from_clutter", "full", 2, True, code="def5678"), row("pick_from_clutter", "full", 3, True)]
     text = report.markdown(mixed)
-    assert "code abc1234, def5678, unrecorded (3 code versions: the rows are not one experiment)" in text
+    assert "code abc1234, def5678, unrecorded, params unrecorded" in text
+    assert "(3 code versions: the rows are not one experiment)" in text
+    data = [row("pick_from_clutter", "full", i, True, code="abc1234", params=p) for i, p in enumerate(("a", "b"))]
+    assert "params a, b" in report.markdown(data) and "(2 params versions:" in report.markdown(data)
 
 
 def test_the_code_version_is_this_checkouts_commit():

@@ -46,6 +46,7 @@ def test_three_tasks_end_to_end(tmp_path):
     for (_task, mode), r in got.items():
         assert r["seconds"] > 0 and set(r["goal"]) and r["seed"] >= 0 and r["contact"]
         assert r["code"] == runner.code_version()  # the commit that made the row (this checkout's)
+        assert r["params"] == runner.data_version() and r["versions"]["mujoco"] == runner.software_versions()["mujoco"]
         assert r["steps"] > 0 or mode == "perceived"  # a perceived plan may find no acceptable grasp to execute
     report = (tmp_path / "report.md").read_text()
     assert "Table IV" in report and "Cut (avoid blade grasp)" in report

@@ -20,8 +20,12 @@ example:
 Trials append to OUT/trials.jsonl as they finish; run the same command again to resume an interrupted
 run (trials already recorded are skipped). Every method sees the same initial state for a given
 (seed, task, trial). The report is OUT/report.md with OUT/table3.png and OUT/table4.png (with both
-perception modes: the perceived ones, and table3-oracle.png, table4-oracle.png). Each row records the
-commit that made it; the report names them all.
+perception modes: the perceived ones, and table3-oracle.png, table4-oracle.png). Each row records what made
+it: the commit ("code", with a fingerprint of the edit when the checkout is dirty), a fingerprint of the
+knowledge, rules and settings files ("params"), the perception mode, the contact and noise settings and the
+versions of Python, mujoco, robosuite and affordkb; the report names every code and params version. A run
+refuses to add trials to an OUT holding rows of another code or params version, or of a perception mode it
+does not ask for, unless given --allow-mixed.
 
 Exit status: 0 when every trial reported ran (succeeded or failed), 1 when any ended in an error (an
 exception inside the trial; standard error says how many), 2 for a bad argument.
@@ -67,6 +71,9 @@ def add_parser(sub) -> None:
     sp.add_argument("--out", default="runs/tasks", metavar="DIR",
                     help="results and report go here (default runs/tasks)")
     sp.add_argument("--report-only", action="store_true", help="only rebuild the report from OUT/trials.jsonl")
+    sp.add_argument("--allow-mixed", action="store_true",
+                    help="add trials to an OUT whose rows another commit, other data files or another perception "
+                         "mode made (refused by default: the report covers every row in OUT)")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument("--video", metavar="DIR",
                     help="write a rollout video (MP4, the agent camera with the grasp and the monitor's triggers) "
@@ -169,7 +176,7 @@ def _run(args) -> int:
         t0 = time.perf_counter()
         videos = runner.Videos(args.video, args.video_all, name_mode=len(modes) > 1) if args.video else None
         runner.run(trials, out, workers=args.workers, progress=not args.quiet, videos=videos, engine=args.engine,
-                   address=args.address)
+                   address=args.address, allow_mixed=args.allow_mixed)
         took = time.perf_counter() - t0
         print(f"affordkb run: {len(trials) - before} trials in {took:.0f} s", file=sys.stderr)
         with open(out / "commands.txt", "a", encoding="utf-8") as f:  # what made the rows, for the report

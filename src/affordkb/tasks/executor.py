@@ -15,7 +15,7 @@ from pathlib import Path
 from affordkb.sim.oracle import outside
 from affordkb.tasks.methods import METHODS, Method
 from affordkb.tasks.params import trial_params
-from affordkb.tasks.runner import Trial, code_version, contact_settings
+from affordkb.tasks.runner import Trial, contact_settings, provenance
 
 
 class WorkerContext:
@@ -85,7 +85,7 @@ def error_row(trial: Trial, e: BaseException) -> dict:
     tb = traceback.format_exception_only(type(e), e)[-1].strip()
     return {"task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
             "disturb": list(trial.disturb), "perception": trial.perception, "contact": contact_settings(),
-            "code": code_version(), "success": False, "pick": False, "place": False,
+            **provenance(), "success": False, "pick": False, "place": False,
             "collision": False, "stable": False, "grip_force": None, "replans": 0, "reason": f"error: {tb}",
             "error": tb, "seconds": 0.0}
 
@@ -134,7 +134,7 @@ def run_trial(trial: Trial, ctx: WorkerContext, video: str | Path | None = None)
     return {
         "task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
         "disturb": list(trial.disturb), "perception": trial.perception, "contact": contact_settings(),
-        "code": code_version(),
+        **provenance(),
         "reasoning": task.reasoning,
         "success": success, "pick": bool(log.picks) and all(log.picks),
         "place": bool(log.places) and all(log.places) and goal_ok,

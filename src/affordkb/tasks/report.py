@@ -32,9 +32,16 @@ def _conditions(rows: list[dict]) -> str:
     modes = sorted({r.get("perception", "oracle") for r in rows})
     contact = sorted({r.get("contact", "") or "unrecorded" for r in rows})
     code = sorted({r.get("code") or "unrecorded" for r in rows})
-    mixed = f" ({len(code)} code versions: the rows are not one experiment)" if len(code) > 1 else ""
+    data = sorted({r.get("params") or "unrecorded" for r in rows})
+    versions = sorted({", ".join(f"{k} {v}" for k, v in sorted(r["versions"].items()))
+                       for r in rows if r.get("versions")})
+    mixed = [f"{len(code)} code versions"] if len(code) > 1 else []
+    mixed += [f"{len(data)} params versions"] if len(data) > 1 else []
+    mixed += [f"{len(versions)} software version sets"] if len(versions) > 1 else []
+    note = f" ({', '.join(mixed)}: the rows are not one experiment)" if mixed else ""
     return (f"{len(rows)} trials ({len(trials)} initial states), perception: {', '.join(modes)}, disturbances: "
-            f"{', '.join(disturb) or 'none'}, contact settings {', '.join(contact)}, code {', '.join(code)}{mixed}, "
+            f"{', '.join(disturb) or 'none'}, contact settings {', '.join(contact)}, code {', '.join(code)}, "
+            f"params {', '.join(data)}, software {'; '.join(versions) or 'unrecorded'}{note}, "
             f"{errors} trials ended in an error, {hours:.2f} h of worker time.")
 
 

@@ -14,6 +14,7 @@ import multiprocessing
 import os
 import sys
 import zlib
+from collections import Counter
 from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -108,8 +109,10 @@ def contact_settings() -> str:
 @lru_cache(maxsize=1)
 def code_version() -> str:
     """The code a row was made by, for its provenance (the row's "code"): the git commit of the checkout the
-    package runs from, with "-dirty" when tracked files differ from it; the package version outside a checkout.
-    Not part of a trial's key: a resumed run at another commit is allowed, and the report names every commit."""
+    package runs from, with "-dirty-" and a fingerprint of the change when tracked files differ from it (two
+    different edits of one commit are two versions); the package version outside a checkout. Not part of a
+    trial's key: a resumed run refuses rows of another version unless told (:func:`check_provenance`), and the
+    report names every version."""
     import subprocess
 
     import affordkb
@@ -125,7 +128,82 @@ def code_version() -> str:
     head = git("rev-parse", "--short=7", "HEAD")
     if not head:
         return f"affordkb {getattr(affordkb, '__version__', 'unknown')}"
-    return head + ("-dirty" if git("status", "--porcelain", "--untracked-files=no") else "")
+    if not git("status", "--porcelain", "--untracked-files=no"):
+        return head
+    diff = git("diff", "HEAD") or ""
+    return f"{head}-dirty-{hashlib.sha256(diff.encode()).hexdigest()[:7]}"
+
+
+def data_files() -> list[Path]:
+    """The files of knowledge, rules and settings a trial reads: the ontology, kb/ and rules/ of the project's
+    root (AFFORDKB_HOME may put them outside the checkout) and the JSON settings shipped in the package."""
+    from affordkb import paths
+
+    root, package = paths.root(), Path(__file__).resolve().parents[1]
+    found = [*root.glob("ontology/*.ttl"), *root.glob("kb/*"), *root.glob("rules/*.pl"), *package.rglob("*.json")]
+    return sorted(p for p in found if p.is_file())
+
+
+@lru_cache(maxsize=1)
+def data_version() -> str:
+    """A fingerprint of :func:`data_files` (names and contents), the row's "params": a threshold changed in
+    kb/params.ttl, or a knowledge base in another AFFORDKB_HOME, makes rows of another experiment even at one
+    commit."""
+    from affordkb import paths
+
+    root, package = paths.root(), Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for p in data_files():
+        name = p.relative_to(package) if p.is_relative_to(package) else p.relative_to(root)
+        h.update(f"{name}\0".encode())
+        h.update(p.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()[:12]
+
+
+@lru_cache(maxsize=1)
+def software_versions() -> dict[str, str]:
+    """The versions of the project and of the simulator stack a row's physics comes from (the row's "versions")."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": sys.version.split()[0]}
+    for dist in ("affordkb", "mujoco", "robosuite", "numpy"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "absent"
+    return out
+
+
+def provenance() -> dict:
+    """What every row records of what made it: the code, the data files and the software versions."""
+    return {"code": code_version(), "params": data_version(), "versions": software_versions()}
+
+
+class MixedRows(ValueError):
+    """OUT holds rows of another code version, data files or perception mode than the run would add."""
+
+
+def check_provenance(rows: list[dict], modes: Iterable[str]) -> None:
+    """Refuse to add trials to OUT when its rows were made by another code version or other data files, or in a
+    perception mode this run does not ask for: the report covers every row in OUT, and such rows are not one
+    experiment with the new ones. Rows from before a field was recorded count as another version."""
+    here = provenance()
+    modes = set(modes)
+    problems = []
+    for field, mine in (("code", here["code"]), ("params", here["params"])):
+        other = Counter(r.get(field) or "unrecorded" for r in rows if r.get(field) != mine)
+        if other:
+            named = ", ".join(sorted(other))
+            problems.append(f"{sum(other.values())} rows of {field} {named} (this run: {mine})")
+    other_modes = Counter(r.get("perception", "oracle") for r in rows if r.get("perception", "oracle") not in modes)
+    if other_modes:
+        problems.append(", ".join(f"{n} {m} rows" for m, n in sorted(other_modes.items()))
+                        + f" (this run: {', '.join(sorted(modes))})")
+    if problems:
+        raise MixedRows("the output folder holds rows of another experiment: " + "; ".join(problems)
+                        + ". Use another --out, run every mode in one command, or pass --allow-mixed to add to them "
+                          "(the report then names every version)")
 
 
 def latest_rows(rows: list[dict]) -> list[dict]:
@@ -229,12 +307,19 @@ def run_trial_in_worker(trial: Trial, videos: Videos | None = None) -> dict:
 
 # -- the run ------------------------------------------------------------------------------------------------------
 def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
-        videos: Videos | None = None, engine: str = "local", address: str | None = None) -> list[dict]:
+        videos: Videos | None = None, engine: str = "local", address: str | None = None,
+        allow_mixed: bool = False) -> list[dict]:
     """Runs the trials not yet in OUT and returns every row for them (old and new); `videos`: which of them keep
     a rollout video (None: none is rendered); `engine`: "local" (this machine's processes) or "ray" (actors on
-    the Ray cluster at `address`, "auto" or HOST:PORT; None: a local Ray instance for the run)."""
-    done = {row_key(r): r for r in load_results(out)}
-    todo = [t for t in trials if t.key not in done]
+    the Ray cluster at `address`, "auto" or HOST:PORT; None: a local Ray instance for the run).
+
+    Raises MixedRows, before any trial runs, when OUT holds rows of another experiment (:func:`check_provenance`)
+    and `allow_mixed` is not set."""
+    rows = load_results(out)
+    todo = [t for t in trials if t.key not in {row_key(r) for r in rows}]
+    if todo and not allow_mixed:
+        check_provenance(rows, {t.perception for t in trials})
+    done = {row_key(r): r for r in rows}
     log = ResultLog(out)
     bar = _progress(len(trials), len(trials) - len(todo), progress)
     try:
