@@ -360,3 +360,33 @@ def test_preparation_runs_after_each_reset_and_its_failure_fails_the_attempt(sce
     assert calls == [0] and not r.success
     assert r.reason == "preparation failed: the joint did not reach its target"
     assert r.log[-1] == "attempt 2: preparation open_door failed: the joint did not reach its target"
+
+
+def test_after_a_reset_the_monitor_is_made_on_the_scene_the_preparation_leaves(scene):
+    """A monitor made before the preparation would start its tracker on the scene as the reset left it: a bowl in
+    a drawer the reset closed is not seen, and the monitor has no pose of the object it watches."""
+    from affordkb.sim.skills import Outcome, Reason
+
+    p, plan = fresh(scene)
+    order = []
+
+    class Watcher:
+        def planned(self, plan):
+            pass
+
+        def watch(self, mon):
+            order.append("monitor")
+            return mon
+
+    def prepare(skills):
+        order.append("prepare")
+        return Outcome("open_door", Reason.OK)
+
+    bad = dataclasses.replace(plan.best, pose=plan.best.pose.copy())
+    bad.pose[:3, 3] += (0.0, 0.0, -0.2)  # 20 cm into the table: the first attempt fails
+    p.watchers.append(Watcher())
+    try:
+        p.execute(dataclasses.replace(plan, ranked=[bad, plan.best]), attempts=2, prepare=prepare)
+    finally:
+        p.watchers.pop()
+    assert order[:3] == ["monitor", "prepare", "monitor"]

@@ -93,21 +93,19 @@ class Executive:
                 self.reset()
             for d in steps_cb:  # a push belongs to the attempt: each attempt (and each execute) sees it
                 getattr(d, "rearm", lambda: None)()
-            mon = self.monitor(plan.object, noise=noise) if monitor else None
-            if mon is not None:
-                self.monitors.append(mon)
-            skills = self.skills = Skills(self.env, callback=compose(callback, *steps_cb, mon))
+            skills = self.skills = Skills(self.env, callback=compose(callback, *steps_cb))
             if prepare is not None and i > 1:
-                if mon is not None:
-                    mon.enabled = False  # the preparation is not the pick: it has no planned path to watch
+                # The preparation is not the pick: it has no planned path to watch. The monitor is made after it,
+                # on the scene it leaves: a bowl in a drawer is seen only once the drawer is open again.
                 out = prepare(skills)
-                if mon is not None:
-                    mon.enabled = True
-                    mon.resync()
                 if not out.ok:
                     log.append(f"attempt {i}: preparation {out.skill} failed: {out.reason.value}")
                     last = f"preparation failed: {out.reason.value}"
                     continue
+            mon = self.monitor(plan.object, noise=noise) if monitor else None
+            if mon is not None:
+                self.monitors.append(mon)
+                skills.callback = compose(callback, *steps_cb, mon)
             result = self._pick(plan, c, skills, mon, arm, max_replans, log, i)
             steps += skills.steps
             if mon is not None:
