@@ -60,6 +60,30 @@ def test_mug_for_pouring_is_grasped_by_the_handle(pipelines):
         assert independent_hits(c, p) == set(), c.id
 
 
+def test_the_planner_checks_further_until_the_rules_accept_a_grasp(pipelines):
+    """Collision checks go in score order and stop after a few per part; when the rules accept none of those
+    checked, the next ones are checked, until one is accepted or none is left."""
+    import dataclasses
+
+    p = pipelines("clutter")
+    vetoed = []
+
+    def veto(c):  # the first two candidates found clear are taken for something in the way
+        vetoed.append(c.id)
+        return ["in the way"] if len(vetoed) <= 2 else []
+
+    before = p.planner.settings
+    p.planner.settings = dataclasses.replace(before, free_per_part=1, max_checks_per_part=2)
+    try:
+        plan, _t, _c = p.plan("pouring", "mug0", "full", veto=veto)
+    finally:
+        p.planner.settings = before
+    assert plan.ranked and {c.part for c in plan.ranked} == {"handle"}
+    assert plan.rejected.get("flagged") == 2
+    checked = plan.candidates - plan.rejected.get("unchecked", 0)
+    assert checked > 2 * 2 * 2  # more than one round's 2 per score and part (the mug has two parts)
+
+
 def test_bottle_full_takes_the_body_near_the_centre_of_mass(pipelines):
     p = pipelines("bottle")
     full, _t, _c = p.plan("pick_and_place", "bottle0", "full")

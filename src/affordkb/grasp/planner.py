@@ -49,7 +49,9 @@ class PlanSettings:
     lift_height: float = 0.30         # m of straight lift checked after it (DESIGN: lift at least 30 cm)
     # Collision checks cost about 1 ms each, so they go in score order: per part and per score the methods
     # rank by (s_geom, s_stable), check the best until `free_per_part` pass or `max_checks_per_part` were
-    # checked. Unchecked candidates are not offered to the rules: each ranks below a checked free one.
+    # checked. Unchecked candidates are not offered to the rules: each ranks below a checked free one. When the
+    # rules accept none of those checked, the next as many are checked, and so on until one is accepted or
+    # every candidate was checked (GraspPlanner.plan).
     free_per_part: int = 3
     max_checks_per_part: int = 400
     # Surface points drawn on each part at the least (sampler.py): a perceived part seen from one side (a mug's
@@ -92,6 +94,7 @@ class GraspPlanner:
         t0 = time.perf_counter()
         flagged: dict[int, list[str]] = {}
         judge = None if veto is None else _recording(veto, flagged)
+        shared = candidates is not None
         if candidates is None:
             candidates = self.candidates(target, obstacles, judge)
         elif judge is not None:
@@ -105,10 +108,23 @@ class GraspPlanner:
         grasp_parts = [show(r["P"]) for r in self.engine.query(goal("grasp_part", task, obj, Var("P")), scene=scene)]
         forbidden = [show(r["P"]) for r in self.engine.query(goal("forbidden_part", task, obj, Var("P")), scene=scene)]
         plan_id = f"plan{next(_plan_ids)}"
-        offered = [c for c in candidates if c.id not in flagged]
-        self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, offered)))
+        rounds, extra = 1, 0.0
         try:
-            ids = self.engine.query(goal("ranked", plan_id, method, task, Var("Ids")), scene=scene).rows[0]["Ids"]
+            while True:
+                offered = [c for c in candidates if c.id not in flagged]
+                self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, offered)))
+                ids = self.engine.query(goal("ranked", plan_id, method, task, Var("Ids")), scene=scene).rows[0]["Ids"]
+                # None accepted of those checked: check the next ones in score order (never a shared list's).
+                if ids or shared:
+                    break
+                if all(c.static_free is not None for c in candidates):
+                    break  # every candidate was checked: none is acceptable
+                t2 = time.perf_counter()
+                rounds += 1
+                while not self.check(candidates, target, obstacles, judge, rounds):
+                    rounds += 1  # the next ones in both score orders were checked already: look further
+                extra += time.perf_counter() - t2
+                self.engine.call_json("py_drop_plan", plan_id)
             anon = Var("_")
             rejected = Term("rejected", (plan_id, method, task, Var("Id"), Var("Why")))
             why = self.engine.query(conj(goal("candidate", plan_id, Var("Id"), anon, anon, anon, anon),
@@ -126,7 +142,8 @@ class GraspPlanner:
                         render_proof(why_part[0]["P"], indent=1)
         finally:
             self.engine.call_json("py_drop_plan", plan_id)
-        t["reason"] = (time.perf_counter() - t1) * 1e3
+        t["sample_score_check"] += extra * 1e3
+        t["reason"] = (time.perf_counter() - t1 - extra) * 1e3
         by_id = {c.id: c for c in candidates}
         reasons = {r["Id"]: show(r["Why"]) for r in why}
         reasons.update({c.id: "unchecked" for c in candidates if c.static_free is None})
@@ -150,14 +167,25 @@ class GraspPlanner:
         cands = sample_antipodal(target, n=s.candidates, seed=s.seed, approaches=s.approaches,
                                  min_part_samples=s.min_part_samples)
         stability(cands, target.com, param("lambda_com"))
+        self.check(cands, target, obstacles, veto)
+        return cands
+
+    def check(self, cands: list[GraspCandidate], target: ObjectGeometry, obstacles: CollisionChecker,
+              veto: Veto | None = None, rounds: int = 1) -> int:
+        """Collision-check candidates in score order, per part and per score: the best until ``rounds`` times
+        free_per_part are free or ``rounds`` times max_checks_per_part were looked at (those checked before
+        count, and are not checked again). Returns how many it checked now."""
+        s = self.settings
+        checked = 0
         for part in sorted({c.part for c in cands}):
             mine = [c for c in cands if c.part == part]
             for key in (lambda c: c.s_geom, lambda c: c.s_stable or 0.0):
                 free = 0
                 for n, c in enumerate(sorted(mine, key=key, reverse=True)):
-                    if free >= s.free_per_part or n >= s.max_checks_per_part:
+                    if free >= rounds * s.free_per_part or n >= rounds * s.max_checks_per_part:
                         break
                     if c.static_free is None:
+                        checked += 1
                         hits = obstacles.hits(c, target, approach_distance=s.approach_distance,
                                               lift_height=s.lift_height, steps=1)
                         c.static_free = not hits["grasp"]
@@ -168,7 +196,7 @@ class GraspPlanner:
                             c.collides_with = sorted(set(c.collides_with) | set(flagged))
                             c.collision_free = False
                     free += bool(c.collision_free)
-        return cands
+        return checked
 
     def facts(self, target: ObjectGeometry, candidates: list[GraspCandidate]) -> dict:
         """The plan's facts for rules/choice.pl: candidates, approach directions, handles' outward axes."""
