@@ -62,26 +62,37 @@ def test_mug_for_pouring_is_grasped_by_the_handle(pipelines):
 
 def test_the_planner_checks_further_until_the_rules_accept_a_grasp(pipelines):
     """Collision checks go in score order and stop after a few per part; when the rules accept none of those
-    checked, the next ones are checked, until one is accepted or none is left."""
+    checked, the next ones are checked, until one is accepted or none is left. With one check per part and score
+    order, the first round looks at two handle candidates at most; both are vetoed (taken for something in the
+    way) if clear, so that round accepts nothing, whatever the sampler drew."""
     import dataclasses
 
     p = pipelines("clutter")
     vetoed = []
 
-    def veto(c):  # the first two candidates found clear are taken for something in the way
-        vetoed.append(c.id)
-        return ["in the way"] if len(vetoed) <= 2 else []
+    def veto(c):
+        if c.part == "handle" and len(vetoed) < 2:
+            vetoed.append(c.id)
+            return ["in the way"]
+        return []
 
     before = p.planner.settings
-    p.planner.settings = dataclasses.replace(before, free_per_part=1, max_checks_per_part=2)
+    p.planner.settings = dataclasses.replace(before, free_per_part=1, max_checks_per_part=1)
     try:
         plan, _t, _c = p.plan("pouring", "mug0", "full", veto=veto)
     finally:
         p.planner.settings = before
     assert plan.ranked and {c.part for c in plan.ranked} == {"handle"}
-    assert plan.rejected.get("flagged") == 2
+    assert not {c.id for c in plan.ranked} & set(vetoed)
     checked = plan.candidates - plan.rejected.get("unchecked", 0)
-    assert checked > 2 * 2 * 2  # more than one round's 2 per score and part (the mug has two parts)
+    assert checked > 2 * 2  # more than the first round's one per score order and part (the mug has two parts)
+
+
+def test_plan_settings_that_would_check_nothing_are_refused():
+    from affordkb.grasp.planner import PlanSettings
+
+    with pytest.raises(ValueError, match="max_checks_per_part must be at least 1"):
+        PlanSettings(max_checks_per_part=0)
 
 
 def test_bottle_full_takes_the_body_near_the_centre_of_mass(pipelines):

@@ -29,7 +29,8 @@ def test_a_row_of_this_code_data_and_mode_may_be_added_to():
 @pytest.mark.parametrize("change, named", [
     ({"code": "0000000"}, "code 0000000"),
     ({"params": "ffffffffffff"}, "params ffffffffffff"),
-    ({"perception": "oracle"}, "1 oracle rows"),
+    ({"perception": "oracle"}, "1 row in oracle mode"),
+    ({"versions": {"mujoco": "0.0.1"}}, "versions mujoco 0.0.1"),
 ])
 def test_rows_of_another_commit_data_or_mode_are_refused_naming_them(change, named):
     with pytest.raises(MixedRows, match=named) as e:
@@ -72,4 +73,4 @@ def test_the_cli_says_what_is_mixed_and_exits_2(tmp_path):
                         "--method", "geometry", "--out", str(tmp_path), "--quiet"],
                        env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 2, p.stderr[-2000:]
-    assert "1 oracle rows" in p.stderr and "--allow-mixed" in p.stderr
+    assert "1 row in oracle mode" in p.stderr and "--allow-mixed" in p.stderr

@@ -58,6 +58,12 @@ class PlanSettings:
     # handle, 2 % of the surface) gets a handful by area alone. 0: by area only, as on the simulator's models.
     min_part_samples: int = 0
 
+    def __post_init__(self) -> None:
+        # Zero would check nothing, round after round (GraspPlanner.plan checks further while none is accepted).
+        for name in ("candidates", "approaches", "free_per_part", "max_checks_per_part"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"PlanSettings.{name} must be at least 1, got {getattr(self, name)!r}")
+
 
 def by_id_part(candidates: list[GraspCandidate], cid: int) -> str:
     return next(c.part for c in candidates if c.id == cid)
@@ -120,9 +126,10 @@ class GraspPlanner:
                 if all(c.static_free is not None for c in candidates):
                     break  # every candidate was checked: none is acceptable
                 t2 = time.perf_counter()
-                rounds += 1
+                # Twice as many each round: a plan that accepts nothing is ranked a few times, not once per few.
+                rounds *= 2
                 while not self.check(candidates, target, obstacles, judge, rounds):
-                    rounds += 1  # the next ones in both score orders were checked already: look further
+                    rounds *= 2  # the next ones in both score orders were checked already: look further
                 extra += time.perf_counter() - t2
                 self.engine.call_json("py_drop_plan", plan_id)
             anon = Var("_")

@@ -278,7 +278,8 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
         # A mug's handle is an overhang: taken down to the table it becomes a slab no gripper closes on. A tool's
         # lies on the table, and a camera above sees its top and little of its sides: it is taken down, as every
         # other part is, or the fingers planned around its seen top would close below it, in the table.
-        drop = cls is None or not know.is_a(cls, AKB.Handle) or lying(seen, support)
+        # (A standing round object's handle is a mug's or a cup's, however low it is seen.)
+        drop = cls is None or not know.is_a(cls, AKB.Handle) or (not stands and lying(seen, support))
         round_ = stands and round_part(know, obj.category, cls)
         if round_ and wall is not None and len(seen) >= MIN_POINTS:
             # The body (or the object taken whole) stands on the table and holds the floor; a rim is its own band.
@@ -302,8 +303,9 @@ def vessel_wall(points: np.ndarray, support: SupportPlane, centre: np.ndarray, w
 
     The wall's outer radius is the 95th percentile of the points' distances from the axis: the near wall's
     outside and the far rim's top edge are the farthest points a camera above sees, and the percentile keeps
-    the depth noise's outliers out. The floor reaches up to the lowest point seen inside the wall (the bowl's
-    floor, seen through its opening), or is one wall thick when none is seen. Each wall segment is a prism
+    the depth noise's outliers out. The floor, inside the wall, reaches up to the lowest point seen near the axis
+    (within half the inner radius: the bowl's floor, seen through its opening; from a low view only the far inner
+    wall shows, which is not the floor), or is one wall thick when none is seen there. Each wall segment is a prism
     whose outer face is tangent to the circle (kb/params.ttl vessel_wall_segments), so the wall covers the
     circle rather than cutting its chords.
     """
@@ -325,12 +327,12 @@ def vessel_wall(points: np.ndarray, support: SupportPlane, centre: np.ndarray, w
         return np.vstack([np.column_stack([xy, lo]), np.column_stack([xy, np.maximum(np.full(len(xy), z_hi), lo)])])
 
     pieces = [prism(np.vstack([ring(inner, edges[k:k + 2]), ring(out_r, edges[k:k + 2])]), top) for k in range(n)]
-    if standing:
+    if standing and inner > 0:  # (a wall as thick as the radius is solid already)
         floor_z = support.height(c) + wall
-        seen_inside = pts[r < inner - wall]
-        if len(seen_inside):
-            floor_z = float(np.clip(seen_inside[:, 2].min(), floor_z, top))
-        pieces.append(prism(ring(out_r, edges[:-1]), floor_z))
+        seen_floor = pts[r < inner / 2]
+        if len(seen_floor):
+            floor_z = float(np.clip(seen_floor[:, 2].min(), floor_z, top))
+        pieces.append(prism(ring(inner, edges[:-1]), floor_z))  # the wall's inner faces bound it: no overlap
     return pieces
 
 

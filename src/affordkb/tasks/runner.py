@@ -130,8 +130,17 @@ def code_version() -> str:
         return f"affordkb {getattr(affordkb, '__version__', 'unknown')}"
     if not git("status", "--porcelain", "--untracked-files=no"):
         return head
-    diff = git("diff", "HEAD") or ""
-    return f"{head}-dirty-{hashlib.sha256(diff.encode()).hexdigest()[:7]}"
+    try:  # the edit as bytes, in a form no user setting changes (external diff, textconv, colour, short hashes)
+        diff = subprocess.run(["git", "-C", str(Path(affordkb.__file__).resolve().parent), "diff", "--binary",
+                               "--full-index", "--no-ext-diff", "--no-textconv", "--no-color", "HEAD"],
+                              capture_output=True, timeout=30, check=False).stdout
+    except (OSError, subprocess.SubprocessError):
+        diff = b""
+    return f"{head}-dirty-{hashlib.sha256(diff).hexdigest()[:7]}"
+
+
+# Package settings that configure the service and the recorder, not what a trial does.
+NOT_TRIAL_SETTINGS = frozenset({"limits.json", "remote_store.json", "video.json"})
 
 
 def data_files() -> list[Path]:
@@ -140,8 +149,9 @@ def data_files() -> list[Path]:
     from affordkb import paths
 
     root, package = paths.root(), Path(__file__).resolve().parents[1]
-    found = [*root.glob("ontology/*.ttl"), *root.glob("kb/*"), *root.glob("rules/*.pl"), *package.rglob("*.json")]
-    return sorted(p for p in found if p.is_file())
+    found = [*root.glob("ontology/*.ttl"), *root.glob("kb/*.ttl"), *root.glob("kb/*.json"), *root.glob("rules/*.pl"),
+             *(p for p in package.rglob("*.json") if p.name not in NOT_TRIAL_SETTINGS)]
+    return sorted(p for p in found if p.is_file() and not p.name.startswith("."))
 
 
 @lru_cache(maxsize=1)
@@ -184,21 +194,30 @@ class MixedRows(ValueError):
     """OUT holds rows of another code version, data files or perception mode than the run would add."""
 
 
+def _rows(n: int) -> str:
+    return f"{n} row" if n == 1 else f"{n} rows"
+
+
 def check_provenance(rows: list[dict], modes: Iterable[str]) -> None:
-    """Refuse to add trials to OUT when its rows were made by another code version or other data files, or in a
-    perception mode this run does not ask for: the report covers every row in OUT, and such rows are not one
-    experiment with the new ones. Rows from before a field was recorded count as another version."""
+    """Refuse to add trials to OUT when its rows were made by another code version, other data files or other
+    software versions (a mujoco release changes the physics), or in a perception mode this run does not ask for:
+    the report covers every row in OUT, and such rows are not one experiment with the new ones. Rows from before
+    a field was recorded count as another version."""
     here = provenance()
     modes = set(modes)
     problems = []
-    for field, mine in (("code", here["code"]), ("params", here["params"])):
-        other = Counter(r.get(field) or "unrecorded" for r in rows if r.get(field) != mine)
+
+    def shown(v) -> str:
+        return ", ".join(f"{k} {x}" for k, x in sorted(v.items())) if isinstance(v, dict) else str(v)
+
+    for field, mine in here.items():
+        other = Counter(shown(r.get(field) or "unrecorded") for r in rows if r.get(field) != mine)
         if other:
-            named = ", ".join(sorted(other))
-            problems.append(f"{sum(other.values())} rows of {field} {named} (this run: {mine})")
+            named = "; ".join(sorted(other))
+            problems.append(f"{_rows(sum(other.values()))} of {field} {named} (this run: {shown(mine)})")
     other_modes = Counter(r.get("perception", "oracle") for r in rows if r.get("perception", "oracle") not in modes)
     if other_modes:
-        problems.append(", ".join(f"{n} {m} rows" for m, n in sorted(other_modes.items()))
+        problems.append(", ".join(f"{_rows(n)} in {m} mode" for m, n in sorted(other_modes.items()))
                         + f" (this run: {', '.join(sorted(modes))})")
     if problems:
         raise MixedRows("the output folder holds rows of another experiment: " + "; ".join(problems)
@@ -316,7 +335,8 @@ def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
     Raises MixedRows, before any trial runs, when OUT holds rows of another experiment (:func:`check_provenance`)
     and `allow_mixed` is not set."""
     rows = load_results(out)
-    todo = [t for t in trials if t.key not in {row_key(r) for r in rows}]
+    recorded = {row_key(r) for r in rows}
+    todo = [t for t in trials if t.key not in recorded]
     if todo and not allow_mixed:
         check_provenance(rows, {t.perception for t in trials})
     done = {row_key(r): r for r in rows}
