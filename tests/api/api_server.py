@@ -49,6 +49,13 @@ def assert_problem(r: httpx.Response, status: int, kind: str) -> dict:
     return body
 
 
+def assert_documented(client: httpx.Client, method: str, path: str, status: int) -> None:
+    """The server's OpenAPI document lists `status` among the answers of `method path` (a path template)."""
+    op = client.get("/openapi.json").json()["paths"][path][method.lower()]
+    listed = list(op["responses"])
+    assert str(status) in listed, f"{method} {path} answers {status}, its OpenAPI lists {listed}"
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -26,6 +26,19 @@ def test_openapi_lists_every_endpoint(client):
     assert client.get("/docs").status_code == 200
 
 
+def test_openapi_documents_the_errors_every_scene_route_can_give(client):
+    # With a shared store (--store-url) any scene route can find the store down: 503 with Retry-After.
+    doc = client.get("/openapi.json").json()
+    for path, ops in doc["paths"].items():
+        for method, op in ops.items():
+            if path.startswith("/scenes"):
+                assert "503" in op["responses"], f"{method.upper()} {path} does not document 503"
+            if method in ("post", "patch", "delete") and path.startswith("/scenes"):
+                assert "401" in op["responses"], f"{method.upper()} {path} does not document 401"
+            for status, answer in op["responses"].items():
+                assert answer.get("description"), f"{method.upper()} {path} {status} has no description"
+
+
 def test_turtle_in_turtle_and_jsonld_out(client, kitchen):
     want = triples_of(KITCHEN, "turtle")
     ttl = client.get(f"/scenes/{kitchen}", headers={"Accept": "text/turtle"})

@@ -17,7 +17,7 @@ import time
 import httpx
 import psutil
 import pytest
-from api_server import KITCHEN, Server, assert_problem
+from api_server import KITCHEN, Server, assert_documented, assert_problem
 from store_server import OxigraphServer
 
 from affordkb.kb.namespace import SCENE_BASE
@@ -130,6 +130,8 @@ def test_a_refused_write_leaves_the_shared_store_as_it_was(pair, store):
         assert_problem(ca.post("/scenes", json={"builtin": "clutter", "seed": 0}), 501, "not-shared")
         frame = ca.post("/scenes/cam/frames", content=b"x", headers={"Content-Type": "application/octet-stream"})
         assert_problem(frame, 501, "not-shared")
+        assert_documented(ca, "POST", "/scenes", 501)
+        assert_documented(ca, "POST", "/scenes/{scene}/frames", 501)
 
 
 def test_writes_to_one_scene_from_two_servers_lose_nothing(pair, store):
@@ -254,6 +256,7 @@ def test_kill9_of_the_store_loses_no_acknowledged_write(tmp_path):
         _wait(lambda: unsure, "a write answered 503 while the store is down")
         with b.client() as cb:
             assert_problem(cb.get("/scenes"), 503, "store-unavailable")
+            assert_documented(cb, "GET", "/scenes", 503)  # the document is the app's, the store not needed
         store.start()  # the same folder and port
         n = len(acked)
         _wait(lambda: len(acked) >= n + 30, "30 more acknowledged writes after the restart")

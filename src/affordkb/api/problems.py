@@ -46,9 +46,27 @@ PROBLEM_SCHEMA = {
 }
 
 
+# What each error status means on this service, for the OpenAPI document.
+_MEANS = {
+    400: "malformed request (syntax, a body that cannot be read), or a Host this server does not answer",
+    401: "no bearer token, or a wrong one",
+    403: "the goal calls a predicate outside the sandbox's allow-list",
+    404: "no such scene",
+    406: "none of the Accept media types is available",
+    409: "the scene exists already, changed under the write, or lacks what the request needs (geometry)",
+    413: "the body is larger than the server takes",
+    415: "the body's media type is not one this route reads",
+    422: "the request is well formed but wrong: the body names what",
+    501: "not available on this server: no simulator or perception installed, or a shared store",
+    503: "the engine's queue is full or the shared store does not answer; Retry-After says when to try again",
+    504: "the engine did not answer in time",
+}
+
+
 def problem_responses(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI `responses` for a route that can answer these error statuses, each as problem details."""
     content = {MEDIA_TYPE: {"schema": PROBLEM_SCHEMA}}
-    return {s: {"description": "problem details", "content": content} for s in statuses}
+    return {s: {"description": "problem details: " + _MEANS[s], "content": content} for s in statuses}
 
 
 def install(app: FastAPI) -> None:

@@ -41,7 +41,7 @@ _FRAME_BODY = {
                          "built-in simulated scene answers 409: it has its own cameras.",
              openapi_extra={"requestBody": _FRAME_BODY}, response_model=FrameOut,
              responses={200: {"description": "the scene was updated", "model": FrameOut},
-                        **problem_responses(400, 401, 409, 413, 415, 422, 501)},
+                        **problem_responses(400, 401, 404, 409, 413, 415, 422, 501, 503)},
              dependencies=[Depends(require_token)])
 async def post_frame(request: Request, response: Response, s: ServiceDep, scene: SceneId) -> FrameOut:
     kind = media_type(request.headers.get("content-type"))

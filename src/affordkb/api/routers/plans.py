@@ -53,7 +53,7 @@ def _task_object(p, body: PlanIn) -> tuple[str, str]:
                          'as "pour with the mug". Scenes created from a built-in simulated scene ({"builtin": ...}) '
                          "or from camera frames (POST /scenes/{id}/frames) have the geometry a plan needs; others "
                          'answer 409, as does `"perception": "oracle"` in a frame scene (no simulator to ask).',
-             responses=problem_responses(401, 404, 409, 413, 422), dependencies=[Depends(require_token)])
+             responses=problem_responses(400, 401, 404, 409, 413, 422, 503), dependencies=[Depends(require_token)])
 def plan(body: PlanIn, s: ServiceDep, scene: PlannableSceneDep) -> dict:
     # The whole plan holds the scene's lock: its perception writes into the scene, and a DELETE that came
     # first has closed the simulator, so the plan finds no scene (404) rather than a closed simulator.

@@ -14,7 +14,7 @@ router = APIRouter(prefix="/scenes", tags=["risk"])
 
 
 @router.get("/{scene}/risk", summary="The current collision-risk edges and the gripped objects",
-            responses=problem_responses(404))
+            responses=problem_responses(404, 503))
 def risk(s: ServiceDep, scene: SceneDep) -> RiskOut:
     edges = s.engine.query("collision_risk(S, T, R)", scene=scene, limit=s.limits.query_answers_max)
     held = s.engine.query("gripped(O)", scene=scene, limit=s.limits.query_answers_max)
@@ -27,7 +27,7 @@ def risk(s: ServiceDep, scene: SceneDep) -> RiskOut:
             description="True when the largest risk on a gripped object exceeds its threshold (its own "
                         "akb:collisionThreshold, else tau_coll); each reason names the target, the risk and the "
                         "threshold.",
-            responses=problem_responses(404))
+            responses=problem_responses(404, 503))
 def replan(s: ServiceDep, scene: SceneDep) -> ReplanOut:
     rows = s.engine.query("replan_needed(O, Why)", scene=scene, limit=s.limits.query_answers_max).rows
     reasons = []

@@ -49,7 +49,7 @@ def _invalid(e: PydanticError | ValueError) -> Problem:
     return Problem(422, "invalid-request", "Invalid scene graph", f"body: {e}", part="body")
 
 
-@router.get("", summary="The scenes the server holds")
+@router.get("", summary="The scenes the server holds", responses=problem_responses(503))
 def list_scenes(s: ServiceDep) -> list[SceneInfo]:
     # The ids GET /scenes/{id} answers for: a built-in scene being simulated is in the store but not yet here.
     return [SceneInfo(id=i, triples=s.store.size(i), plannable=s.plannable(i)) for i in s.scene_ids()]
@@ -62,7 +62,7 @@ def list_scenes(s: ServiceDep) -> list[SceneInfo]:
                          "and can then be planned in. Every write is validated against the shapes: nothing is "
                          "stored if any triple is wrong.",
              openapi_extra={"requestBody": _CREATE_BODY},
-             responses=problem_responses(400, 401, 409, 413, 415, 422), dependencies=[Depends(require_token)])
+             responses=problem_responses(400, 401, 409, 413, 415, 422, 501, 503), dependencies=[Depends(require_token)])
 async def create_scene(request: Request, response: Response, s: ServiceDep, id: str | None = NewId) -> SceneCreated:
     raw = await request.body()
     kind = media_type(request.headers.get("content-type"))
@@ -125,7 +125,7 @@ def _create(s: Service, scene: str, triples, builtin: BuiltinIn | None, response
 
 @router.get("/{scene}", summary="A scene's triples, as Turtle, JSON-LD or N-Triples by Accept",
             responses={200: {"content": {m: {"schema": {"type": "string"}} for m in EXPORT_MEDIA}},
-                       **problem_responses(404, 406)})
+                       **problem_responses(404, 406, 503)})
 def get_scene(request: Request, s: ServiceDep, scene: SceneDep) -> Response:
     accept = [media_type(a) for a in request.headers.get("accept", "text/turtle").split(",")]
     for a in accept:
@@ -139,7 +139,7 @@ def get_scene(request: Request, s: ServiceDep, scene: SceneDep) -> Response:
 @router.patch("/{scene}", summary="Add and remove triples in one validated transaction",
               description="For example a control step's collision-risk updates: remove the old riskScore, add the "
                           "new. Nothing changes if any triple is wrong.",
-              responses=problem_responses(400, 401, 404, 413, 422), dependencies=[Depends(require_token)])
+              responses=problem_responses(400, 401, 404, 409, 413, 422, 503), dependencies=[Depends(require_token)])
 def patch_scene(body: PatchIn, s: ServiceDep, scene: SceneDep) -> PatchOut:
     # The scene is checked on arrival (SceneDep), before parsing; again under the scene's lock below.
     tx = Transaction(scene)
@@ -165,7 +165,7 @@ def patch_scene(body: PatchIn, s: ServiceDep, scene: SceneDep) -> PatchOut:
 
 
 @router.delete("/{scene}", status_code=204, summary="Delete a scene",
-               responses=problem_responses(401, 404), dependencies=[Depends(require_token)])
+               responses=problem_responses(401, 404, 503), dependencies=[Depends(require_token)])
 def delete_scene(s: ServiceDep, scene: SceneDep) -> Response:
     with s.lock, s.locked(scene):  # checked again under the locks: a concurrent DELETE or PATCH is before or after
         sim = s.sims.pop(scene, None)
