@@ -38,6 +38,21 @@ def test_rows_of_another_commit_data_or_mode_are_refused_naming_them(change, nam
     assert "--allow-mixed" in str(e.value)
 
 
+@pytest.mark.parametrize("change, named", [
+    ({"code": "0000000"}, "code 0000000 \\(the driver: "),
+    ({"versions": {**provenance()["versions"], "mujoco": "0.0.1"}}, "mujoco 0.0.1"),
+])
+def test_a_ray_node_running_another_experiment_is_refused_unless_mixing_is_allowed(change, named):
+    from affordkb.tasks.ray_pool import check_actor
+
+    theirs = {**provenance(), **change}
+    with pytest.raises(MixedRows, match=named) as e:
+        check_actor("node7 pid 42", theirs)
+    assert "node7 pid 42" in str(e.value) and "--allow-mixed" in str(e.value)
+    check_actor("node7 pid 42", theirs, allow_mixed=True)  # its rows then record their own versions
+    check_actor("node7 pid 42", provenance())
+
+
 def test_rows_from_before_provenance_was_recorded_count_as_another_version():
     old = {k: v for k, v in row().items() if k not in ("code", "params", "versions")}
     with pytest.raises(MixedRows, match="unrecorded"):

@@ -50,10 +50,11 @@ class TrialActor:
             os.chdir(cwd)
         runner._init_worker()  # the thread limits and the WorkerContext, as a local worker
 
-    def ready(self) -> str:
+    def ready(self) -> tuple[str, dict]:
+        """Where the actor runs, and the provenance its rows will record (its node's code, data and versions)."""
         import socket
 
-        return f"{socket.gethostname()} pid {os.getpid()}"
+        return f"{socket.gethostname()} pid {os.getpid()}", runner.provenance()
 
     def run(self, trial: Trial, videos: Videos | None) -> dict:
         marker = os.environ.get(EXIT_HOOK)
@@ -66,10 +67,25 @@ class TrialActor:
         return runner.run_trial_in_worker(trial, videos)
 
 
+def check_actor(where: str, theirs: dict, allow_mixed: bool = False) -> None:
+    """Refuse (MixedRows) an actor whose node would make rows of another experiment than the driver's: another
+    code version, other data files or other software versions (:func:`runner.provenance`). Code is not shipped
+    to the nodes, so each runs what it has installed; with `allow_mixed` its rows still record their own."""
+    here = runner.provenance()
+    diff = [f"{k} {runner.shown(theirs.get(k))} (the driver: {runner.shown(v)})"
+            for k, v in here.items() if theirs.get(k) != v]
+    if diff and not allow_mixed:
+        raise runner.MixedRows(f"the Ray actor on {where} would make rows of another experiment than this driver: "
+                               + "; ".join(diff) + ". Install the driver's commit, knowledge base and packages on "
+                               "every node, or pass --allow-mixed (every row records its node's versions, and the "
+                               "report names them all)")
+
+
 def run_ray(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, videos: Videos | None = None,
-            address: str | None = None) -> None:
+            address: str | None = None, allow_mixed: bool = False) -> None:
     """Runs `todo` on `workers` actors of the Ray cluster at `address` ("auto", "HOST:PORT"; None: a local
-    instance started for the run, as ``ray.init()`` does) and records each row as it comes."""
+    instance started for the run, as ``ray.init()`` does) and records each row as it comes. Raises MixedRows
+    when an actor's node runs another code, data or software version (:func:`check_actor`)."""
     ray = require_ray()
     from ray.exceptions import RayError, RayTaskError
 
@@ -126,7 +142,9 @@ def run_ray(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, vi
                 ray.kill(actors[slot])
                 start(slot)
                 continue
-            if t is not None:
+            if t is None:
+                check_actor(*row, allow_mixed)
+            else:
                 runner._record(row, done, log, bar)
             feed(slot)
     finally:
