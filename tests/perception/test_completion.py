@@ -242,6 +242,39 @@ def test_a_tool_handle_lying_on_the_table_is_completed_down_to_it(know):
     assert hv[:, 2].min() == pytest.approx(TOP, abs=0.001)
 
 
+def test_a_lid_is_completed_down_to_its_box_and_the_box_under_the_whole_lid(know):
+    """Seen from the side, a closed box shows its lid and a strip of its body below it. Taken down to the table,
+    the lid became the whole box, every grasp was on the lid, and the full method (which never grasps a lid)
+    found none: the lid rests on the body, and the column it hides is the body's."""
+    body = standing(trimesh.creation.box(extents=(0.08, 0.06, 0.022)))
+    lid = trimesh.creation.box(extents=(0.08, 0.06, 0.006))
+    lid.apply_translation((0.0, 0.0, TOP + 0.022 + 0.003))
+    obj, support = perceived(know, [body, lid], {"body": 0, "lid": 1}, "box0", AKB.Box, camera=OBLIQUE)
+    parts = perceived_geometry(obj, support, know).parts
+    lid_z, body_b = parts["lid"].vertices[:, 2], parts["body"].bounds
+    assert lid_z.min() > TOP + 0.015, "the lid reaches down to the table"
+    assert lid_z.max() == pytest.approx(TOP + 0.028, abs=0.003)
+    assert body_b[0, 2] == pytest.approx(TOP, abs=0.001) and body_b[1, 2] == pytest.approx(TOP + 0.022, abs=0.004)
+    # The body now spans the lid's footprint: the far side no camera sees is taken as the body's, not left out.
+    assert np.ptp(body_b[:, 0]) > 0.07 and np.ptp(body_b[:, 1]) > 0.05
+
+
+def test_parts_side_by_side_or_over_a_wider_one_are_not_stacked(know):
+    """A knife's blade beside its handle and a bottle's neck over its wider body rest on nothing but the table:
+    most of the lower part's points lie outside the upper part's footprint (stacked_part_share)."""
+    handle = standing(trimesh.creation.box(extents=(0.12, 0.02, 0.014)), (-0.06, 0.0))
+    blade = standing(trimesh.creation.box(extents=(0.1, 0.025, 0.002)), (0.05, 0.0))
+    obj, support = perceived(know, [handle, blade], {"handle": 0, "blade": 1}, "knife0", AKB.Knife, camera=ABOVE)
+    parts = perceived_geometry(obj, support, know).parts
+    assert parts["blade"].bounds[0, 2] == pytest.approx(TOP, abs=0.001)
+    body = cylinder(radius=0.035, height=0.15)
+    neck = trimesh.creation.cylinder(radius=0.012, height=0.08, sections=48)
+    neck.apply_translation((0.0, 0.0, TOP + 0.15 + 0.04))
+    obj, support = perceived(know, [body, neck], {"body": 0, "neck": 1}, "bottle0", AKB.Bottle, camera=OBLIQUE)
+    parts = perceived_geometry(obj, support, know).parts
+    assert parts["neck"].bounds[0, 2] == pytest.approx(TOP, abs=0.001)
+
+
 def test_object_without_parts_is_keyed_by_its_name(know):
     obj, support = perceived(know, [cylinder()], {"body": 0}, "can0", AKB.Can)
     obj.parts = []

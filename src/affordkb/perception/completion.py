@@ -12,7 +12,8 @@ mass (eq. 3), so perception completes each part from what the knowledge base say
 3. a round part (its category rotationally symmetric, or a mug's or cup's body) standing on its axis is
    mirrored through that axis, a circle fitted on its footprint's rim (:func:`complete`, :func:`axis_centre`);
 4. everything is extended straight down to the support: what hides below a seen surface is taken as
-   occupied, because objects stand on the table;
+   occupied, because objects stand on the table; a part resting on another part of its object (a lid on its
+   box) is extended down to the seam only, and the column under it is the lower part's (:func:`stacking`);
 5. except in an open vessel (the KB gives its category a typical wall thickness, as a bowl's): a round part of
    one is a wall of that thickness around the fitted axis, and its body a floor under it
    (:func:`vessel_wall`). Filled in, a bowl is a solid puck wider than the open hand, with no rim to grasp.
@@ -33,7 +34,7 @@ import numpy as np
 import trimesh
 from rdflib import URIRef
 from scipy.ndimage import label
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, Delaunay, QhullError
 
 from affordkb.geometry.hulls import hull_mesh, solid_hull
 from affordkb.geometry.object_geometry import ObjectGeometry
@@ -152,10 +153,10 @@ def _refine(points: np.ndarray, normal: np.ndarray, offset: float, tol: float) -
 
 # ---------------------------------------------------------------------------------------------- completion
 def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
-             centre: np.ndarray | None = None, drop: bool = True) -> np.ndarray:
+             centre: np.ndarray | None = None, drop: bool = True, floor: float | None = None) -> np.ndarray:
     """Points whose convex hull is the part's completed shape: the seen points, their mirror images through
     the vertical axis when the part is round, and (with ``drop``) all of those dropped straight down onto the
-    support.
+    support, or onto the height ``floor`` (world z) when the part rests on another one (:func:`stacked_on`).
 
     Args:
         points: The part's visible points (N, 3), world frame.
@@ -181,9 +182,11 @@ def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
         pts = np.vstack([pts, mirrored])
     out = pts
     if drop:
-        floor = pts[_outline(pts[:, :2])]  # the footprint's outline, dropped: its hull is every point's drop's
-        floor[:, 2] = support.height(floor[:, :2])
-        out = np.vstack([pts, floor])
+        base = pts[_outline(pts[:, :2])]  # the footprint's outline, dropped: its hull is every point's drop's
+        base[:, 2] = support.height(base[:, :2])
+        if floor is not None:
+            base[:, 2] = np.minimum(np.maximum(base[:, 2], floor), pts[_outline(pts[:, :2]), 2])
+        out = np.vstack([pts, base])
     out[:, 2] = np.maximum(out[:, 2], support.height(out[:, :2]))
     return out
 
@@ -272,22 +275,66 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
     stands = upright(base)
     centre = axis_centre(base) if stands else None
     wall = know.wall_thickness(obj.category) if stands else None
+    seen = {name: seen_part(pts, support) for name, _cls, pts in pieces}
+    # A mug's handle is an overhang: taken down to the table it becomes a slab no gripper closes on. A tool's
+    # lies on the table, and a camera above sees its top and little of its sides: it is taken down, as every
+    # other part is, or the fingers planned around its seen top would close below it, in the table.
+    # (A standing round object's handle is a mug's or a cup's, however low it is seen.)
+    drop = {name: cls is None or not know.is_a(cls, AKB.Handle) or (not stands and lying(seen[name], support))
+            for name, cls, _pts in pieces}
+    floors, under = ({}, {}) if wall is not None else stacking(seen, [n for n in seen if drop[n]])
     out = {}
-    for name, cls, pts in pieces:
-        seen = seen_part(pts, support)
-        # A mug's handle is an overhang: taken down to the table it becomes a slab no gripper closes on. A tool's
-        # lies on the table, and a camera above sees its top and little of its sides: it is taken down, as every
-        # other part is, or the fingers planned around its seen top would close below it, in the table.
-        # (A standing round object's handle is a mug's or a cup's, however low it is seen.)
-        drop = cls is None or not know.is_a(cls, AKB.Handle) or (not stands and lying(seen, support))
+    for name, cls, _pts in pieces:
         round_ = stands and round_part(know, obj.category, cls)
-        if round_ and wall is not None and len(seen) >= MIN_POINTS:
+        if round_ and wall is not None and len(seen[name]) >= MIN_POINTS:
             # The body (or the object taken whole) stands on the table and holds the floor; a rim is its own band.
             standing = cls is None or know.is_a(cls, AKB.Body)
-            out[name] = vessel_wall(seen, support, centre, wall, standing)
+            out[name] = vessel_wall(seen[name], support, centre, wall, standing)
         else:
-            out[name] = [complete(seen, support, round_, centre, drop)]
+            pts = np.vstack([seen[name], *under.get(name, [])])
+            out[name] = [complete(pts, support, round_, centre, drop[name], floors.get(name))]
     return out
+
+
+def stacking(seen: dict[str, np.ndarray], dropped: list[str]) -> tuple[dict[str, float], dict[str, list]]:
+    """Which of the `dropped` parts rest on another (:func:`stacked_on`): the height (the seam) each is
+    completed down to, and for each part under one, the upper parts' footprints at the seam (the column a lid
+    hides is the body's: seen from the side, a box's body shows a strip below its lid, the rest lies under it)."""
+    floors: dict[str, float] = {}
+    under: dict[str, list] = {}
+    rests_on: dict[str, str] = {}
+    for upper in dropped:
+        tops = {lower: stacked_on(seen[upper], seen[lower]) for lower in dropped
+                if lower != upper and rests_on.get(lower) != upper}
+        tops = {k: v for k, v in tops.items() if v is not None}
+        if tops:
+            lower = max(tops, key=tops.get)
+            rests_on[upper], floors[upper] = lower, tops[lower]
+            outline = seen[upper][_outline(seen[upper][:, :2])].copy()
+            outline[:, 2] = tops[lower]
+            under.setdefault(lower, []).append(outline)
+    return floors, under
+
+
+def stacked_on(upper: np.ndarray, lower: np.ndarray) -> float | None:
+    """The height of the seam between part `lower` and part `upper` when `upper` rests on it (a lid on its box),
+    else None. It rests on it when at least stacked_part_share of `lower`'s points lie under `upper`'s footprint
+    and below its lowest points (their 5th percentile, plus stacked_part_tolerance); the seam is half-way
+    between those points' top (95th percentile) and `upper`'s lowest points, neither of which a camera sees
+    exactly (a mask's edge pixel goes to either part)."""
+    if len(upper) < MIN_POINTS or len(lower) < MIN_POINTS:
+        return None
+    try:
+        footprint = Delaunay(upper[:, :2])
+    except QhullError:
+        return None
+    bottom = float(np.percentile(upper[:, 2], 5))
+    inside = footprint.find_simplex(lower[:, :2]) >= 0
+    hidden = lower[inside & (lower[:, 2] < bottom + param("stacked_part_tolerance"))]
+    if len(hidden) < max(MIN_POINTS, param("stacked_part_share") * len(lower)):
+        return None
+    top = float(np.percentile(hidden[:, 2], 95))
+    return max(top, (top + bottom) / 2)
 
 
 def lying(points: np.ndarray, support: SupportPlane) -> bool:
