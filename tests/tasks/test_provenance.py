@@ -73,6 +73,15 @@ def test_the_data_fingerprint_follows_the_knowledge_files(tmp_path, monkeypatch)
     assert runner.data_version.__wrapped__() != here
 
 
+def test_the_data_fingerprint_does_not_depend_on_where_the_files_sort(monkeypatch):
+    # A root that sorts after the package (a checkout in /tmp/cc.x, its knowledge copied to /tmp/pytest-...)
+    # listed the files in another order: the same files gave another fingerprint.
+    here = runner.data_version.__wrapped__()
+    files = runner.data_files()
+    monkeypatch.setattr(runner, "data_files", lambda: list(reversed(files)))
+    assert runner.data_version.__wrapped__() == here
+
+
 def test_a_run_into_a_folder_of_another_commit_stops_before_any_trial(tmp_path):
     (tmp_path / RESULTS).write_text(json.dumps(row(code="0000000")) + "\n")
     trials = [Trial("place_in_container", "geometry", 1, 2)]

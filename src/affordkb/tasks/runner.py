@@ -163,10 +163,11 @@ def data_version() -> str:
 
     root, package = paths.root(), Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    for p in data_files():
-        name = p.relative_to(package) if p.is_relative_to(package) else p.relative_to(root)
+    named = {(p.relative_to(package) if p.is_relative_to(package) else p.relative_to(root)).as_posix(): p
+             for p in data_files()}
+    for name in sorted(named):  # by name, not path: where the root lies must not reorder the files
         h.update(f"{name}\0".encode())
-        h.update(p.read_bytes())
+        h.update(named[name].read_bytes())
         h.update(b"\0")
     return h.hexdigest()[:12]
 
