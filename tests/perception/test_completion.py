@@ -154,10 +154,10 @@ def test_nothing_below_the_support():
 
 
 # -------------------------------------------------------------------------------------------------- objects
-def perceived(know, meshes, parts: dict[str, int], name: str, category, camera=NEAR):
+def perceived(know, meshes, parts: dict[str, int], name: str, category, camera=NEAR, seed: int = 0):
     """Render the table and `meshes`, detect the union of the parts' meshes (part name -> index into meshes)
     as one object, and perceive it on the fitted support."""
-    frame, label = render([TABLE, FLOOR, *meshes], camera)
+    frame, label = render([TABLE, FLOOR, *meshes], camera, seed)
     masks = {p: label == k + 3 for p, k in parts.items()}
     mask = np.logical_or.reduce(list(masks.values()))
     support = fit_support(frame, mask)
@@ -242,37 +242,43 @@ def test_a_tool_handle_lying_on_the_table_is_completed_down_to_it(know):
     assert hv[:, 2].min() == pytest.approx(TOP, abs=0.001)
 
 
-def test_a_lid_is_completed_down_to_its_box_and_the_box_under_the_whole_lid(know):
+@pytest.mark.parametrize("size", [(0.08, 0.06, 0.022), (0.05, 0.05, 0.054)])  # a test box; the simulator's
+@pytest.mark.parametrize("seed", range(6))
+def test_a_lid_is_completed_down_to_its_box_and_the_box_under_the_whole_lid(know, size, seed):
     """Seen from the side, a closed box shows its lid and a strip of its body below it. Taken down to the table,
     the lid became the whole box, every grasp was on the lid, and the full method (which never grasps a lid)
-    found none: the lid rests on the body, and the column it hides is the body's."""
-    body = standing(trimesh.creation.box(extents=(0.08, 0.06, 0.022)))
-    lid = trimesh.creation.box(extents=(0.08, 0.06, 0.006))
-    lid.apply_translation((0.0, 0.0, TOP + 0.022 + 0.003))
-    obj, support = perceived(know, [body, lid], {"body": 0, "lid": 1}, "box0", AKB.Box, camera=OBLIQUE)
+    found none: the KB says a lid rests on its body (akb:restsOn), and the column it hides is the body's. The
+    lid is flush with the body, so the body's faces lie on the lid's outline: seen or not by a pixel's noise."""
+    ex, ey, h = size
+    body = standing(trimesh.creation.box(extents=(ex, ey, h)))
+    lid = trimesh.creation.box(extents=(ex, ey, 0.006))
+    lid.apply_translation((0.0, 0.0, TOP + h + 0.003))
+    obj, support = perceived(know, [body, lid], {"body": 0, "lid": 1}, "box0", AKB.Box, OBLIQUE, seed)
     parts = perceived_geometry(obj, support, know).parts
     lid_z, body_b = parts["lid"].vertices[:, 2], parts["body"].bounds
-    assert lid_z.min() > TOP + 0.015, "the lid reaches down to the table"
-    assert lid_z.max() == pytest.approx(TOP + 0.028, abs=0.003)
-    assert body_b[0, 2] == pytest.approx(TOP, abs=0.001) and body_b[1, 2] == pytest.approx(TOP + 0.022, abs=0.004)
-    # The body now spans the lid's footprint: the far side no camera sees is taken as the body's, not left out.
-    assert np.ptp(body_b[:, 0]) > 0.07 and np.ptp(body_b[:, 1]) > 0.05
+    assert lid_z.min() > TOP + h - 0.006, "the lid reaches down to the table"
+    assert lid_z.max() == pytest.approx(TOP + h + 0.006, abs=0.003)
+    assert body_b[0, 2] == pytest.approx(TOP, abs=0.001) and body_b[1, 2] == pytest.approx(TOP + h, abs=0.004)
+    # The body spans the lid's footprint: the far side no camera sees is taken as the body's, not left out.
+    lid_b = parts["lid"].bounds
+    assert (body_b[0, :2] <= lid_b[0, :2] + 0.002).all() and (body_b[1, :2] >= lid_b[1, :2] - 0.002).all()
+    assert np.ptp(body_b[:, 0]) > ex - 0.015 and np.ptp(body_b[:, 1]) > ey - 0.015
 
 
-def test_parts_side_by_side_or_over_a_wider_one_are_not_stacked(know):
-    """A knife's blade beside its handle and a bottle's neck over its wider body rest on nothing but the table:
-    most of the lower part's points lie outside the upper part's footprint (stacked_part_share)."""
-    handle = standing(trimesh.creation.box(extents=(0.12, 0.02, 0.014)), (-0.06, 0.0))
-    blade = standing(trimesh.creation.box(extents=(0.1, 0.025, 0.002)), (0.05, 0.0))
-    obj, support = perceived(know, [handle, blade], {"handle": 0, "blade": 1}, "knife0", AKB.Knife, camera=ABOVE)
-    parts = perceived_geometry(obj, support, know).parts
-    assert parts["blade"].bounds[0, 2] == pytest.approx(TOP, abs=0.001)
-    body = cylinder(radius=0.035, height=0.15)
-    neck = trimesh.creation.cylinder(radius=0.012, height=0.08, sections=48)
-    neck.apply_translation((0.0, 0.0, TOP + 0.15 + 0.04))
-    obj, support = perceived(know, [body, neck], {"body": 0, "neck": 1}, "bottle0", AKB.Bottle, camera=OBLIQUE)
-    parts = perceived_geometry(obj, support, know).parts
-    assert parts["neck"].bounds[0, 2] == pytest.approx(TOP, abs=0.001)
+def test_a_lid_beside_its_box_or_a_rim_around_a_body_rests_on_the_table(know):
+    """Only a part seen above another part rests on it (an opened box's lid lies beside it on the table), and
+    only where the KB says its class rests on the other's: a plate's rim surrounds its body, and the rim's
+    outline, a disc, covers the body's points without the rim resting on it."""
+    body = standing(trimesh.creation.box(extents=(0.06, 0.06, 0.04)), (0.0, -0.05))
+    lid = standing(trimesh.creation.box(extents=(0.06, 0.06, 0.006)), (0.0, 0.05))
+    obj, support = perceived(know, [body, lid], {"body": 0, "lid": 1}, "box0", AKB.Box, OBLIQUE)
+    assert perceived_geometry(obj, support, know).parts["lid"].bounds[0, 2] == pytest.approx(TOP, abs=0.001)
+    disc = standing(trimesh.creation.cylinder(radius=0.08, height=0.01, sections=64))
+    ring = trimesh.creation.annulus(r_min=0.08, r_max=0.1, height=0.012, sections=64)
+    ring.apply_translation((0.0, 0.0, TOP + 0.004 + 0.006))
+    obj, support = perceived(know, [disc, ring], {"body": 0, "rim": 1}, "plate0", AKB.Plate, OBLIQUE)
+    rim = perceived_geometry(obj, support, know).parts["rim"]
+    assert rim.bounds[0, 2] == pytest.approx(TOP, abs=0.001)  # as before: dropped to the table, not to a seam
 
 
 def test_object_without_parts_is_keyed_by_its_name(know):

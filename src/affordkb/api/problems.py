@@ -53,7 +53,8 @@ _MEANS = {
     403: "the goal calls a predicate outside the sandbox's allow-list",
     404: "no such scene",
     406: "none of the Accept media types is available",
-    409: "the scene exists already, changed under the write, or lacks what the request needs (geometry)",
+    409: "the scene exists already, changed under the write, or is not of the kind the request needs (a scene "
+         "without geometry to plan in, a simulated scene sent a camera frame)",
     413: "the body is larger than the server takes",
     415: "the body's media type is not one this route reads",
     422: "the request is well formed but wrong: the body names what",

@@ -53,6 +53,13 @@ class CategoryKnowledge:
         w = self._first(cls, AKB.typicalWallThickness)
         return float(w.toPython()) if w is not None else None
 
+    def rests_on(self, part_cls: URIRef | None, lower_cls: URIRef | None) -> bool:
+        """Whether a part of class `part_cls` usually rests on one of class `lower_cls` of its object (akb:restsOn:
+        a lid on its body)."""
+        if part_cls is None or lower_cls is None:
+            return False
+        return any(self.is_a(lower_cls, b) for c in self.lineage(part_cls) for b in self.kb.objects(c, AKB.restsOn))
+
     def parts(self, cls: URIRef) -> set[URIRef]:
         return {p for c in self.lineage(cls) for p in self.kb.objects(c, AKB.typicalPart)}
 

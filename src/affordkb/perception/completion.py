@@ -12,8 +12,8 @@ mass (eq. 3), so perception completes each part from what the knowledge base say
 3. a round part (its category rotationally symmetric, or a mug's or cup's body) standing on its axis is
    mirrored through that axis, a circle fitted on its footprint's rim (:func:`complete`, :func:`axis_centre`);
 4. everything is extended straight down to the support: what hides below a seen surface is taken as
-   occupied, because objects stand on the table; a part resting on another part of its object (a lid on its
-   box) is extended down to the seam only, and the column under it is the lower part's (:func:`stacking`);
+   occupied, because objects stand on the table; a part the KB says rests on another (akb:restsOn: a lid on
+   its body) is extended down to the seam only, and the column under it is the lower part's (:func:`stacking`);
 5. except in an open vessel (the KB gives its category a typical wall thickness, as a bowl's): a round part of
    one is a wall of that thickness around the fitted axis, and its body a floor under it
    (:func:`vessel_wall`). Filled in, a bowl is a solid puck wider than the open hand, with no rim to grasp.
@@ -22,7 +22,7 @@ The completed parts (one convex piece per part, a vessel's wall several) give th
 planner (:func:`perceived_geometry`) and its centre of mass, the pieces' volume-weighted centroid: one material of
 uniform density per object, as the paper assumes, so the density cancels (a knife's steel blade and wooden
 handle do not share one: bench/com_error.py measures what that costs). The thresholds are data in
-kb/params.ttl (``support_*``, ``cluster_*``, ``axis_rim_width``, ``upright_max_elongation``).
+kb/params.ttl (``support_*``, ``cluster_*``, ``axis_rim_width``, ``upright_max_elongation``, ``stacked_part_*``).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ import numpy as np
 import trimesh
 from rdflib import URIRef
 from scipy.ndimage import label
-from scipy.spatial import ConvexHull, Delaunay, QhullError
+from scipy.spatial import ConvexHull, QhullError
 
 from affordkb.geometry.hulls import hull_mesh, solid_hull
 from affordkb.geometry.object_geometry import ObjectGeometry
@@ -153,10 +153,10 @@ def _refine(points: np.ndarray, normal: np.ndarray, offset: float, tol: float) -
 
 # ---------------------------------------------------------------------------------------------- completion
 def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
-             centre: np.ndarray | None = None, drop: bool = True, floor: float | None = None) -> np.ndarray:
+             centre: np.ndarray | None = None, drop: bool = True, seam: float | None = None) -> np.ndarray:
     """Points whose convex hull is the part's completed shape: the seen points, their mirror images through
     the vertical axis when the part is round, and (with ``drop``) all of those dropped straight down onto the
-    support, or onto the height ``floor`` (world z) when the part rests on another one (:func:`stacked_on`).
+    support, or down to ``seam`` when the part rests on another one (:func:`stacking`).
 
     Args:
         points: The part's visible points (N, 3), world frame.
@@ -166,6 +166,7 @@ def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
         centre: The axis' (x, y), when the caller fitted it on more points than this part's (a bottle's neck
             shares its body's axis); default: :func:`axis_centre` of these points.
         drop: Extend the part down to the support (every part but a handle: see :func:`completed_parts`).
+        seam: World height to extend it down to instead of the support (never above its own lowest points).
 
     What this gets wrong: the hull is convex and solid, so a hollow mug is filled in (a bowl is not: see
     :func:`vessel_wall`) (its centroid
@@ -182,10 +183,11 @@ def complete(points: np.ndarray, support: SupportPlane, round_body: bool,
         pts = np.vstack([pts, mirrored])
     out = pts
     if drop:
-        base = pts[_outline(pts[:, :2])]  # the footprint's outline, dropped: its hull is every point's drop's
+        rim = _outline(pts[:, :2])
+        base = pts[rim]  # the footprint's outline, dropped: its hull is every point's drop's
         base[:, 2] = support.height(base[:, :2])
-        if floor is not None:
-            base[:, 2] = np.minimum(np.maximum(base[:, 2], floor), pts[_outline(pts[:, :2]), 2])
+        if seam is not None:
+            base[:, 2] = np.minimum(np.maximum(base[:, 2], seam), pts[rim, 2])
         out = np.vstack([pts, base])
     out[:, 2] = np.maximum(out[:, 2], support.height(out[:, :2]))
     return out
@@ -282,7 +284,8 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
     # (A standing round object's handle is a mug's or a cup's, however low it is seen.)
     drop = {name: cls is None or not know.is_a(cls, AKB.Handle) or (not stands and lying(seen[name], support))
             for name, cls, _pts in pieces}
-    floors, under = ({}, {}) if wall is not None else stacking(seen, [n for n in seen if drop[n]])
+    classes = {name: cls for name, cls, _pts in pieces}
+    seams, under = stacking(seen, {n: c for n, c in classes.items() if drop[n]}, know)
     out = {}
     for name, cls, _pts in pieces:
         round_ = stands and round_part(know, obj.category, cls)
@@ -292,49 +295,56 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
             out[name] = vessel_wall(seen[name], support, centre, wall, standing)
         else:
             pts = np.vstack([seen[name], *under.get(name, [])])
-            out[name] = [complete(pts, support, round_, centre, drop[name], floors.get(name))]
+            out[name] = [complete(pts, support, round_, centre, drop[name], seams.get(name))]
     return out
 
 
-def stacking(seen: dict[str, np.ndarray], dropped: list[str]) -> tuple[dict[str, float], dict[str, list]]:
-    """Which of the `dropped` parts rest on another (:func:`stacked_on`): the height (the seam) each is
-    completed down to, and for each part under one, the upper parts' footprints at the seam (the column a lid
-    hides is the body's: seen from the side, a box's body shows a strip below its lid, the rest lies under it)."""
-    floors: dict[str, float] = {}
+def stacking(seen: dict[str, np.ndarray], dropped: dict[str, URIRef | None],
+             know: CategoryKnowledge) -> tuple[dict[str, float], dict[str, list]]:
+    """Which of the `dropped` parts (name -> part class) rest on another of the object: a part whose class the
+    KB says rests on the other's (akb:restsOn: a lid on its body), seen above it (:func:`seam_height`). Returns
+    the height (the seam) each such part is completed down to, and for each part under one, the upper parts'
+    footprints at the seam: the column a lid hides is the body's (seen from the side, a box's body shows a strip
+    below its lid, and the rest lies under it). A part resting on several parts rests on the highest seam."""
+    seams: dict[str, float] = {}
     under: dict[str, list] = {}
-    rests_on: dict[str, str] = {}
-    for upper in dropped:
-        tops = {lower: stacked_on(seen[upper], seen[lower]) for lower in dropped
-                if lower != upper and rests_on.get(lower) != upper}
-        tops = {k: v for k, v in tops.items() if v is not None}
-        if tops:
-            lower = max(tops, key=tops.get)
-            rests_on[upper], floors[upper] = lower, tops[lower]
+    for upper, upper_cls in dropped.items():
+        found = {lower: seam_height(seen[upper], seen[lower]) for lower, lower_cls in dropped.items()
+                 if lower != upper and know.rests_on(upper_cls, lower_cls)}
+        found = {k: v for k, v in found.items() if v is not None}
+        if found:
+            lower = max(found, key=found.get)
+            seams[upper] = found[lower]
             outline = seen[upper][_outline(seen[upper][:, :2])].copy()
-            outline[:, 2] = tops[lower]
+            outline[:, 2] = found[lower]
             under.setdefault(lower, []).append(outline)
-    return floors, under
+    return seams, under
 
 
-def stacked_on(upper: np.ndarray, lower: np.ndarray) -> float | None:
-    """The height of the seam between part `lower` and part `upper` when `upper` rests on it (a lid on its box),
-    else None. It rests on it when at least stacked_part_share of `lower`'s points lie under `upper`'s footprint
-    and below its lowest points (their 5th percentile, plus stacked_part_tolerance); the seam is half-way
+def seam_height(upper: np.ndarray, lower: np.ndarray) -> float | None:
+    """The height of the seam between part `lower` and part `upper` resting on it, or None when the points do
+    not show `upper` above `lower`.
+
+    `upper` is above `lower` when at least stacked_part_share of `lower`'s points lie under `upper`'s footprint
+    (within stacked_part_margin of its outline: a flush lid's body shows its faces right on that outline) and
+    below `upper`'s lowest points (their 5th percentile, plus stacked_part_tolerance). The seam is half-way
     between those points' top (95th percentile) and `upper`'s lowest points, neither of which a camera sees
-    exactly (a mask's edge pixel goes to either part)."""
+    exactly (a mask's edge pixel goes to either part); when they lie further apart than twice the tolerance,
+    `lower`'s top was not seen (a cup's inside from above), and the seam is `upper`'s lowest points.
+    """
     if len(upper) < MIN_POINTS or len(lower) < MIN_POINTS:
         return None
     try:
-        footprint = Delaunay(upper[:, :2])
-    except QhullError:
+        outline = ConvexHull(upper[:, :2])
+    except QhullError:  # all in a line: no footprint
         return None
-    bottom = float(np.percentile(upper[:, 2], 5))
-    inside = footprint.find_simplex(lower[:, :2]) >= 0
-    hidden = lower[inside & (lower[:, 2] < bottom + param("stacked_part_tolerance"))]
+    outside = (lower[:, :2] @ outline.equations[:, :2].T + outline.equations[:, 2]).max(axis=1)
+    bottom, tol = float(np.percentile(upper[:, 2], 5)), param("stacked_part_tolerance")
+    hidden = lower[(outside <= param("stacked_part_margin")) & (lower[:, 2] < bottom + tol)]
     if len(hidden) < max(MIN_POINTS, param("stacked_part_share") * len(lower)):
         return None
     top = float(np.percentile(hidden[:, 2], 95))
-    return max(top, (top + bottom) / 2)
+    return (top + bottom) / 2 if bottom - top <= 2 * tol else bottom
 
 
 def lying(points: np.ndarray, support: SupportPlane) -> bool:

@@ -10,8 +10,9 @@ as an error, as a trial that broke two local pools is.
 
 The actors run affordkb from the Python that runs Ray's workers on their node (for a cluster, the one that ran
 ``ray start``), with the driver's AFFORDKB_*, MUJOCO_GL, PYOPENGL_PLATFORM, HF_HUB_OFFLINE and PYTHONPATH and
-its working directory where that exists: every node needs affordkb installed (``pip install 'affordkb[sim,ray]'``);
-code is not shipped to the nodes.
+its working directory where that exists: every node needs affordkb installed (``pip install -e '.[sim,ray]'`` from
+a checkout of the driver's commit); code is not shipped to the nodes, and an actor whose node runs another commit,
+other knowledge files or other package versions is refused (:func:`check_actor`) unless the run allows mixing.
 
 Ray is imported here only, and only when a run asks for it.
 """
@@ -72,13 +73,17 @@ def check_actor(where: str, theirs: dict, allow_mixed: bool = False) -> None:
     code version, other data files or other software versions (:func:`runner.provenance`). Code is not shipped
     to the nodes, so each runs what it has installed; with `allow_mixed` its rows still record their own."""
     here = runner.provenance()
-    diff = [f"{k} {runner.shown(theirs.get(k))} (the driver: {runner.shown(v)})"
+    diff = [f"{k} {runner.shown(theirs.get(k) or 'unrecorded')} (the driver: {runner.shown(v)})"
             for k, v in here.items() if theirs.get(k) != v]
-    if diff and not allow_mixed:
-        raise runner.MixedRows(f"the Ray actor on {where} would make rows of another experiment than this driver: "
-                               + "; ".join(diff) + ". Install the driver's commit, knowledge base and packages on "
-                               "every node, or pass --allow-mixed (every row records its node's versions, and the "
-                               "report names them all)")
+    if not diff:
+        return
+    what = f"the Ray actor on {where} would make rows of another experiment than this driver: " + "; ".join(diff)
+    if allow_mixed:
+        print(f"affordkb run: {what} (--allow-mixed: its trials' rows record its versions)", file=sys.stderr)
+        return
+    raise runner.MixedRows(what + ". Every node needs a checkout of the driver's commit installed (pip install -e, "
+                           "a pip-installed release reports its version, not a commit), the same knowledge files "
+                           "and packages; or pass --allow-mixed (the report then names every version)")
 
 
 def run_ray(todo: list[Trial], workers: int, done: dict, log: ResultLog, bar, videos: Videos | None = None,
