@@ -163,9 +163,11 @@ def data_version() -> str:
 
     root, package = paths.root(), Path(__file__).resolve().parents[1]
     h = hashlib.sha256()
-    named = {(p.relative_to(package) if p.is_relative_to(package) else p.relative_to(root)).as_posix(): p
-             for p in data_files()}
-    for name in sorted(named):  # by name, not path: where the root lies must not reorder the files
+    # Keyed by where a file comes from and its name there, not its path: where the root lies must not reorder
+    # the files, and kb/x.json of the root is not the package's kb/x.json.
+    named = {(f"package/{p.relative_to(package).as_posix()}" if p.is_relative_to(package)
+              else f"root/{p.relative_to(root).as_posix()}"): p for p in data_files()}
+    for name in sorted(named):
         h.update(f"{name}\0".encode())
         h.update(named[name].read_bytes())
         h.update(b"\0")
