@@ -206,24 +206,18 @@ def shown(v) -> str:
     return ", ".join(f"{k} {x}" for k, x in sorted(v.items())) if isinstance(v, dict) else str(v)
 
 
-def provenance_problems(rows: list[dict], here: dict) -> list[str]:
-    """What in `rows` differs from the provenance `here` (:func:`provenance`), one line per field, with counts."""
-    problems = []
-    for field, mine in here.items():
-        other = Counter(shown(r.get(field) or "unrecorded") for r in rows if r.get(field) != mine)
-        if other:
-            named = "; ".join(sorted(other))
-            problems.append(f"{_rows(sum(other.values()))} of {field} {named} (this run: {shown(mine)})")
-    return problems
-
-
 def check_provenance(rows: list[dict], modes: Iterable[str]) -> None:
     """Refuse to add trials to OUT when its rows were made by another code version, other data files or other
     software versions (a mujoco release changes the physics), or in a perception mode this run does not ask for:
     the report covers every row in OUT, and such rows are not one experiment with the new ones. Rows from before
     a field was recorded count as another version."""
     modes = set(modes)
-    problems = provenance_problems(rows, provenance())
+    problems = []
+    for field, mine in provenance().items():
+        other = Counter(shown(r.get(field) or "unrecorded") for r in rows if r.get(field) != mine)
+        if other:
+            named = "; ".join(sorted(other))
+            problems.append(f"{_rows(sum(other.values()))} of {field} {named} (this run: {shown(mine)})")
     other_modes = Counter(r.get("perception", "oracle") for r in rows if r.get("perception", "oracle") not in modes)
     if other_modes:
         problems.append(", ".join(f"{_rows(n)} in {m} mode" for m, n in sorted(other_modes.items()))
