@@ -13,7 +13,9 @@ from __future__ import annotations
 import dataclasses
 
 from affordkb.geometry.object_geometry import ObjectGeometry
+from affordkb.grasp.candidate import GraspCandidate
 from affordkb.grasp.collision import CollisionChecker
+from affordkb.grasp.force import GripKnowledge, commanded_grip_force
 from affordkb.grasp.plan import GraspPlan
 from affordkb.grasp.planner import GraspPlanner, Veto
 from affordkb.kb.engine import PrologEngine, shared_engine
@@ -47,6 +49,7 @@ class PerceivedScene:
         # Observers told of each plan (``planned(plan)``) and, on a simulated pipeline, each monitor made
         # (``watch(monitor)``, returning the monitor to use): a video recorder. They only observe.
         self.watchers: list = []
+        self.targets: dict[str, ObjectGeometry] = {}  # each object's geometry as its last plan had it
 
     def perceive_frame(self, frame: RGBDFrame, target: str | None = None, held: str | None = None,
                        detector=None, expect=()) -> SceneGraph:
@@ -80,11 +83,23 @@ class PerceivedScene:
         # The hand opens fully before it closes on the object (as Skills.pick does): check that motion.
         checker = CollisionChecker.from_geometries(geometries, table_top, preshape=False,
                                                    self_margin=self.self_margin())
-        target = geometries[obj]
+        target = self.targets[obj] = geometries[obj]
         plan = self.planner.plan(self.scene, task, target, checker, method, veto=veto)
         for w in self.watchers:
             w.planned(plan)
         return plan, target, checker
+
+    def grip_knowledge(self, obj: str) -> GripKnowledge:
+        """What the robot knows to size its grip on ``obj`` (grasp.force): the perceived mass, the centre of mass its
+        last plan had, and the friction prior of its category's material."""
+        seen = {o.name: o for o in self.graph.objects} if self.graph is not None else {}
+        o, target = seen.get(obj), self.targets.get(obj)
+        return GripKnowledge(o.mass if o is not None else None, target.com if target is not None else None,
+                             self.builder.know.friction(o.category) if o is not None else None)
+
+    def grip_force(self, obj: str, c: GraspCandidate) -> float:
+        """The force (N per pad) to squeeze grasp ``c`` of ``obj`` with (grasp.force.commanded_grip_force)."""
+        return commanded_grip_force(c, self.grip_knowledge(obj))
 
     def min_part_samples(self) -> int:
         """Surface points drawn on each perceived part at the least (kb/params.ttl perceived_min_part_samples)."""

@@ -186,6 +186,19 @@ class Pipeline(PerceivedScene):
             return scene_geometries(self.env), self.env.layout.table_top
         return super().scene_geometry()
 
+    def grip_knowledge(self, obj: str):
+        """Perceived (see PerceivedScene); oracle: the simulator's mass and centre of mass (the friction is the KB's
+        prior in both modes: a material's, not the trial's drawn friction factor)."""
+        know = super().grip_knowledge(obj)
+        if self.perception != "oracle":
+            return know
+        import dataclasses
+
+        from affordkb.sim.poses import object_geometry, object_mass
+
+        return dataclasses.replace(know, mass=object_mass(self.env, obj),
+                                   centre_of_mass=object_geometry(self.env, obj).com)
+
     def support(self):
         """The perceived table, or where no table is in view (a camera inside a cabinet's front), the workcell's
         calibrated table height: the layout's, a fixed fact of the cell like the robot's base, not state."""
@@ -214,7 +227,7 @@ class Pipeline(PerceivedScene):
         that only the garbage collector frees (an environment's GL context is better freed when it goes)."""
         table_top = self.layout.table_top if self.perception == "oracle" else self.support().z
         ex = Executive(self.env, reset=self.reset, perceive=self.perceive, plan=self.plan, monitor=self.monitor,
-                       table_top=table_top)
+                       table_top=table_top, grip=self.grip_force)
         ex.skills, ex.monitors = self.skills, self.monitors
         return ex
 

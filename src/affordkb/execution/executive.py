@@ -46,6 +46,7 @@ class Execution:
     planned_part: str | None = None
     kb_seconds: float = 0.0  # in the store and the rules, over every monitored control step
     steps: int = 0  # control steps, over every attempt
+    commanded_force: float | None = None  # N per pad, what the grip was told to squeeze with (grasp.force)
 
 
 class Executive:
@@ -58,6 +59,7 @@ class Executive:
         plan: ``plan(task, obj, method, veto=) -> (GraspPlan, target geometry, collision checker)``.
         monitor: ``monitor(obj, noise=, allow=) -> ExecutionMonitor`` for the object picked or carried.
         table_top: Height of the table's top face (m).
+        grip: ``grip(obj, candidate) -> N``: the force to squeeze a grasp with (default: kb/params.ttl grip_force).
 
     Attributes:
         skills: The live Skills after :meth:`execute` (the object held), for :meth:`carry` and the caller.
@@ -65,13 +67,15 @@ class Executive:
     """
 
     def __init__(self, env, *, reset: Callable[[], None], perceive: Callable[..., SceneGraph],
-                 plan: Callable[..., tuple], monitor: Callable[..., ExecutionMonitor], table_top: float) -> None:
+                 plan: Callable[..., tuple], monitor: Callable[..., ExecutionMonitor], table_top: float,
+                 grip: Callable[..., float] | None = None) -> None:
         self.env = env
         self.reset = reset
         self.perceive = perceive
         self.plan = plan
         self.monitor = monitor
         self.table_top = table_top
+        self.grip = grip
         self.skills = None
         self.monitors: list[ExecutionMonitor] = []
 
@@ -126,7 +130,7 @@ class Executive:
         """One attempt: pick with candidate `c`, replanning on the monitor's triggers."""
         from affordkb.kb.params import param
         from affordkb.sim import measure
-        from affordkb.sim.gripper import force_limited_grip
+        from affordkb.sim.gripper import force_limited_grip, set_grip_force
         from affordkb.sim.oracle import outside
         from affordkb.sim.skills import Outcome, Pose, Reason
 
@@ -140,6 +144,8 @@ class Executive:
                 pose = Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy())
                 for a in arm:
                     pose = a.apply(pose)
+                commanded = self.grip(plan.object, c) if self.grip is not None else param("grip_force")
+                set_grip_force(self.env, commanded)
                 if mon is not None:
                     mon.set_pick(c.pose, skills.p.pregrasp_standoff, skills.p.lift_height, c.width)
                 # After a replan the arm is wherever the trigger left it: plan its configuration (IK) for the
@@ -174,13 +180,14 @@ class Executive:
                 lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
                 force = measure.grip_force(self.env, plan.object).mean
         log.append(f"attempt {attempt}: grasp {c.id} on the {c.part}: {out.reason.value} "
-                   f"({out.steps} control steps, {time.perf_counter() - t0:.1f} s), lifted {lifted:.1f} cm")
+                   f"({out.steps} control steps, {time.perf_counter() - t0:.1f} s), lifted {lifted:.1f} cm, "
+                   f"grip {commanded:.1f} N")
         if out.ok and held:
             slip = out.detail.get("slip")
             with outside("the judge: the part touched"):
                 part = touched_part(self.env, plan.object) or c.part
             return Execution(True, attempt, c.id, part, "ok", slip and slip.max_mm, slip and slip.max_deg,
-                             force, lifted, replans=replans, planned_part=c.part)
+                             force, lifted, replans=replans, planned_part=c.part, commanded_force=commanded)
         return Execution(False, attempt, None, None, out.reason.value, replans=replans, planned_part=c.part)
 
     def _replan(self, plan: GraspPlan | _Held, skills, mon, held: bool) -> GraspPlan | None:

@@ -45,6 +45,13 @@ class CategoryKnowledge:
         d = self.kb.value(material, AKB.density) if material is not None else None
         return float(d.toPython()) if d is not None else None
 
+    def friction(self, cls: URIRef) -> float | None:
+        """The friction prior of the category's typical material against the robot's pads, or None when the KB does
+        not know it."""
+        material = self._first(cls, AKB.typicalMaterial)
+        mu = self.kb.value(material, AKB.friction) if material is not None else None
+        return float(mu.toPython()) if mu is not None else None
+
     def symmetry(self, cls: URIRef) -> URIRef | None:
         return self._first(cls, AKB.typicalSymmetry)
 

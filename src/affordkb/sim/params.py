@@ -130,6 +130,18 @@ class MeasureParams:
 
 
 @dataclass(frozen=True)
+class HoldingParams:
+    """The least-holding-force probe (sim/holding.py); params.json's "holding" section says what each is for.
+    Forces in N per finger, lengths in m."""
+
+    low: float
+    tolerance: float
+    lift: float
+    carry: float
+    jerk: float
+
+
+@dataclass(frozen=True)
 class DepthNoiseParams:
     """A Kinect-like depth sensor's noise (sim/depth_noise.py); params.json's "depth_noise" section says what
     each is for. Lengths in m, shifts in pixels; quantisation_inverse_step (m^-1) is None for no quantisation."""
@@ -155,6 +167,7 @@ class SimParams:
     control: ControlParams
     skills: SkillParams
     measure: MeasureParams
+    holding: HoldingParams
     depth_noise: DepthNoiseParams
     regions: dict[str, tuple[tuple[float, float], tuple[float, float]]]
 

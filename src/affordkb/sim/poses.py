@@ -18,6 +18,16 @@ def object_geometry(env, name: str) -> ObjectGeometry:
     return ObjectGeometry.from_model(model, env.object_pose_matrix(name), body_poses)
 
 
+def object_mass(env, name: str) -> float:
+    """The mass (kg) of object ``name``'s bodies in the simulation (the trial's densities)."""
+    from affordkb.sim.oracle import oracle_read
+
+    oracle_read(env, "the mass of an object")
+    m = env.sim.model
+    bodies = np.unique(m.geom_bodyid[env.object_geom_ids[name]])
+    return float(m.body_mass[bodies].sum())
+
+
 def scene_geometries(env, names: list[str] | None = None) -> dict[str, ObjectGeometry]:
     """Every object of an environment (or those named) where it is now."""
     return {n: object_geometry(env, n) for n in (names or env.layout.names)}

@@ -15,6 +15,7 @@ example:
   affordkb run suite --trials 20 --method geometry,full --workers 2 --out runs/table4
   affordkb run pick_from_clutter --trials 20 --method geometry,collision,com,full --out runs/table3
   affordkb run cut_avoid_blade_grasp use_tool_functional_grasp --trials 5 --ablate rules --out runs/ablation
+  affordkb run pick_from_clutter --trials 20 --method geometry,com,full --holding-force --out runs/force
   affordkb run --report-only --out runs/table4
 
 Trials append to OUT/trials.jsonl as they finish; run the same command again to resume an interrupted
@@ -59,6 +60,10 @@ def add_parser(sub) -> None:
                     help="perceived (default: noisy sensing, perceived geometry, tracked poses, 'held' felt by the "
                          "gripper; the simulator's state is never read outside the judge and the scripted placement) "
                          "or oracle (the simulator's state, an ablation); both as a comma list")
+    sp.add_argument("--holding-force", action="store_true",
+                    help="after each pick, measure the least grip force that holds the object through a lift, a carry "
+                         "and jerks (a bisection from the state the pick left, which is then restored: the judge's "
+                         "measurement, about 10 probes of 2-3 s each); the report adds the force table")
     sp.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                     help="worker processes, or Ray actors with --engine ray (default: min(2, cores))")
     sp.add_argument("--engine", choices=("local", "ray"), default="local",
@@ -166,7 +171,7 @@ def _run(args) -> int:
         unknown = [m for m in modes if m not in ("perceived", "oracle")]
         if unknown or not modes:
             raise ValueError(f"--perception takes perceived, oracle or both (comma list), not {args.perception!r}")
-        trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb, modes)
+        trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb, modes, args.holding_force)
         recorded = {runner.row_key(r) for r in runner.load_results(out)}
         before = sum(t.key in recorded for t in trials)
         print(f"affordkb run: {len(trials)} trials ({len(tasks)} tasks x {len(methods)} methods x {args.trials}"

@@ -62,6 +62,8 @@ class TrialLog:
     places: list[bool] = field(default_factory=list)
     stable: list[bool] = field(default_factory=list)
     forces: list[float] = field(default_factory=list)
+    commanded: list[float] = field(default_factory=list)  # the grip force each pick commanded (grasp.force)
+    holding: list[dict] = field(default_factory=list)  # each pick's least holding force (sim.holding), when measured
     parts: list[str | None] = field(default_factory=list)
     part_ok: list[bool] = field(default_factory=list)
     slip_mm: list[float] = field(default_factory=list)
@@ -84,8 +86,8 @@ def error_row(trial: Trial, e: BaseException) -> dict:
     """The row of a trial that raised: a failure that says what broke."""
     tb = traceback.format_exception_only(type(e), e)[-1].strip()
     return {"task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
-            "disturb": list(trial.disturb), "perception": trial.perception, "contact": contact_settings(),
-            **provenance(), "success": False, "pick": False, "place": False,
+            "disturb": list(trial.disturb), "perception": trial.perception, "measure_holding": trial.measure_holding,
+            "contact": contact_settings(), **provenance(), "success": False, "pick": False, "place": False,
             "collision": False, "stable": False, "grip_force": None, "replans": 0, "reason": f"error: {tb}",
             "error": tb, "seconds": 0.0}
 
@@ -133,8 +135,8 @@ def run_trial(trial: Trial, ctx: WorkerContext, video: str | Path | None = None)
                                     if not goal_ok else "grasped the wrong part"))
     return {
         "task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
-        "disturb": list(trial.disturb), "perception": trial.perception, "contact": contact_settings(),
-        **provenance(),
+        "disturb": list(trial.disturb), "perception": trial.perception, "measure_holding": trial.measure_holding,
+        "contact": contact_settings(), **provenance(),
         "reasoning": task.reasoning,
         "success": success, "pick": bool(log.picks) and all(log.picks),
         "place": bool(log.places) and all(log.places) and goal_ok,
@@ -143,6 +145,8 @@ def run_trial(trial: Trial, ctx: WorkerContext, video: str | Path | None = None)
         "stable": bool(log.stable) and all(log.stable),
         "slip_mm": max(log.slip_mm, default=None), "slip_deg": max(log.slip_deg, default=None),
         "grip_force": sum(log.forces) / len(log.forces) if log.forces else None,
+        "commanded_force": [round(f, 2) for f in log.commanded],
+        "holding_force": log.holding if trial.measure_holding else None,
         "parts": log.parts, "part_ok": parts_ok,
         "replans": log.replans, "triggers": log.triggers, "reason": reason, "log": log.lines,
         "mujoco_warnings": {k: v for k, v in warnings.items() if v},
@@ -160,19 +164,21 @@ def _episode(pipe, spec, ts, method: Method, trial: Trial, log: TrialLog) -> Non
     task_name = spec.task
     for i, p in enumerate(placements):
         if not _move(pipe, p, task_name, method, log, prepare if i == 0 else None, first=i == 0,
-                     disturb=(trial.disturb, trial.seed + i), constraint=_part_constraint(spec, ts, p.obj)):
+                     disturb=(trial.disturb, trial.seed + i), constraint=_part_constraint(spec, ts, p.obj),
+                     holding=trial.measure_holding):
             return
     for atom in _fixture_atoms(spec):
         _set_fixture(pipe, atom, ts, log)
 
 
 def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, prepare, first: bool,
-          disturb: tuple, constraint: str | None) -> bool:
+          disturb: tuple, constraint: str | None, holding: bool = False) -> bool:
     """Perceive, plan, pick and carry one object to its goal place; False when the trial cannot go on.
-    `disturb` is (disturbance names, seed): the disturbances are made once the plan is known."""
+    `disturb` is (disturbance names, seed): the disturbances are made once the plan is known; `holding`: measure
+    the pick's least holding force before carrying on (the judge's, from the state the pick left)."""
     from affordkb.execution.disturbances import Push
     from affordkb.kb.params import param
-    from affordkb.sim.gripper import force_limited_grip
+    from affordkb.sim.gripper import force_limited_grip, set_grip_force
     from affordkb.sim.skills import Reason, Skills
 
     if prepare is not None:
@@ -195,11 +201,15 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     disturbances = make_disturbances(names, pipe.env, p.obj, seed, plan.ranked[0].pose if plan.ranked else None)
     disturbances = [_Rebased(d, log.watch) if isinstance(d, Push) else d for d in disturbances]
     # One force-limited grip from the close to the release: the position servo squeezes a thin wall or
-    # handle far less than a body, and switching servos while holding lets the object slip.
+    # handle far less than a body, and switching servos while holding lets the object slip. The carry squeezes
+    # with the force the pick chose for its grasp (grasp.force).
     with force_limited_grip(pipe.env, param("grip_force")):
         ex = _pick(pipe, p, plan, method, log, first, prepare, disturbances, constraint)
         if ex is None:
             return False
+        set_grip_force(pipe.env, ex.commanded_force)
+        if holding:
+            _measure_holding(pipe, p.obj, ex, log)
         t = time.perf_counter()
         out = pipe.carry(p.obj, _placer(p), monitor=method.monitor, disturbances=disturbances,
                          allow=(p.host,) if p.host != "table" else ())
@@ -252,7 +262,20 @@ def _pick(pipe, p: Placement, plan, method: Method, log: TrialLog, first: bool, 
         return None
     if ex.grip_force is not None:
         log.forces.append(ex.grip_force)
+    log.commanded.append(ex.commanded_force)
     return ex
+
+
+def _measure_holding(pipe, obj: str, ex, log: TrialLog) -> None:
+    """The least force that holds the grasp just made, from the state the pick left (restored after)."""
+    from affordkb.sim.holding import least_holding_force
+
+    params = trial_params()
+    h = least_holding_force(pipe.env, obj, ex.commanded_force, max_slip_mm=params.stable_slip_mm,
+                            max_slip_deg=params.stable_slip_deg)
+    log.holding.append({"object": obj, "part": ex.part, **h.row()})
+    held = f"{h.least:.1f} N" if h.least is not None else f"not held at {h.commanded:.0f} N"
+    log.lines.append(f"{obj}: least holding force {held} ({h.probes} probes, {h.seconds:.1f} s)")
 
 
 def _perceive(pipe, obj: str, log: TrialLog) -> None:

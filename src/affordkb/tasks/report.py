@@ -139,6 +139,48 @@ def ablation_table(rows: list[dict]) -> str | None:
     return "\n".join(lines)
 
 
+def holding_table(rows: list[dict]) -> str | None:
+    """The least grip force that held each measured pick (sim.holding), per method and per object, beside the
+    force the trials commanded; None when no row measured it (``affordkb run --holding-force``)."""
+    import numpy as np
+
+    from affordkb.sim.params import default_params
+
+    picks = [(r, h) for r in rows for h in (r.get("holding_force") or [])]
+    if not picks:
+        return None
+    c = default_params().contact
+    lines = [f"Least holding force (N per finger): bisection over the grip force, every probe from the state the pick "
+             f"left, through a lift, a carry and jerks (sim/params.json \"holding\"); contact condim {c.condim}, "
+             f"torsional friction {c.torsional_friction} m, priority {c.priority}. \"vs geometry\": the method's mean "
+             "over the geometry-only mean on the same trials and objects.", "",
+             "| Method | Object | grasps | not held at commanded | least: mean | median | 90th pct | commanded | "
+             "least / commanded | vs geometry |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    least = {(r["task"], r["trial"], r.get("perception", "oracle"), h["object"], r["method"]): h["least"]
+             for r, h in picks}
+    objects = sorted({h["object"] for _, h in picks})
+    for m in METHODS:
+        for obj in [*objects, "all"]:
+            mine = [(r, h) for r, h in picks if r["method"] == m and (obj == "all" or h["object"] == obj)]
+            if not mine:
+                continue
+            held = np.array([h["least"] for _, h in mine if h["least"] is not None], dtype=float)
+            commanded = float(np.mean([h["commanded"] for _, h in mine]))
+            paired = [(v, least.get((r["task"], r["trial"], r.get("perception", "oracle"), h["object"], "geometry")))
+                      for r, h in mine if (v := h["least"]) is not None]
+            paired = [(v, g) for v, g in paired if g is not None]
+            vs = (f"{100 * (np.mean([v for v, _ in paired]) / np.mean([g for _, g in paired]) - 1):+.0f} % "
+                  f"({len(paired)})") if paired and m != "geometry" else "-"
+            stats = (f"{held.mean():.1f} | {np.median(held):.1f} | {np.percentile(held, 90):.1f}" if len(held)
+                     else "- | - | -")
+            ratio = f"{held.mean() / commanded:.2f}" if len(held) else "-"
+            label = "**all**" if obj == "all" else obj
+            lines.append(f"| {METHODS[m].title} | {label} | {len(mine)} | {len(mine) - len(held)} | {stats} | "
+                         f"{commanded:.0f} | {ratio} | {vs} |")
+    return "\n".join(lines)
+
+
 def per_task_table(rows: list[dict]) -> str:
     """Every (task, method) with the reasons its trials failed: where to look next."""
     lines = ["| Task | Method | n | Success % | Pick % | Place % | Collision % | Stability % | Failures |",
@@ -169,7 +211,7 @@ def markdown(rows: list[dict], command: str = "") -> str:
 
 def _tables(rows: list[dict]) -> list[str]:
     parts: list[str] = []
-    for table in (table_iii(rows), table_iv(rows), ablation_table(rows)):
+    for table in (table_iii(rows), table_iv(rows), ablation_table(rows), holding_table(rows)):
         if table:
             parts += ["", table]
     parts += ["", "### Every method over every task", "", method_table(rows),

@@ -37,10 +37,12 @@ class Trial:
     seed: int                       # the initial state's seed (the same for every method)
     disturb: tuple[str, ...] = ()
     perception: str = "perceived"   # "perceived" or "oracle" (affordkb.pipeline.Pipeline)
+    measure_holding: bool = False   # measure each pick's least holding force (sim.holding)
 
     @property
     def key(self) -> tuple:
-        return (self.task, self.method, self.trial, self.seed, self.disturb, self.perception, contact_settings())
+        return (self.task, self.method, self.trial, self.seed, self.disturb, self.perception, self.measure_holding,
+                contact_settings())
 
 
 @dataclass(frozen=True)
@@ -79,11 +81,12 @@ def trial_seed(run_seed: int, task: str, trial: int) -> int:
 
 
 def plan_trials(tasks: Iterable[str], methods: Iterable[Method], trials: int, run_seed: int,
-                disturb: tuple[str, ...] = (), perception: Iterable[str] = ("perceived",)) -> list[Trial]:
+                disturb: tuple[str, ...] = (), perception: Iterable[str] = ("perceived",),
+                measure_holding: bool = False) -> list[Trial]:
     """Every (trial, task, method, perception mode), trial number first: a run stopped early still has as many
     trials of every task, method and mode, so its report compares like with like."""
     methods, tasks, modes = list(methods), list(tasks), list(perception)
-    return [Trial(t, m.name, i, trial_seed(run_seed, t, i), tuple(disturb), mode)
+    return [Trial(t, m.name, i, trial_seed(run_seed, t, i), tuple(disturb), mode, measure_holding)
             for i in range(trials) for t in tasks for m in methods for mode in modes]
 
 
@@ -240,7 +243,7 @@ def latest_rows(rows: list[dict]) -> list[dict]:
 def row_key(row: dict) -> tuple:
     # Rows written before the perception mode and contact settings were recorded were oracle runs.
     return (row["task"], row["method"], row["trial"], row["seed"], tuple(row.get("disturb", ())),
-            row.get("perception", "oracle"), row.get("contact", ""))
+            row.get("perception", "oracle"), bool(row.get("measure_holding", False)), row.get("contact", ""))
 
 
 def load_results(out: Path) -> list[dict]:

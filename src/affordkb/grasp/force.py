@@ -1,0 +1,64 @@
+"""The grip force a grasp commands, from what the robot knows of the object, times a stated margin.
+
+Two pads pressing with F each hold the load m (g + a) by sliding friction when 2 mu F >= m (g + a), and the torque
+about the closing axis by torsional friction when 2 mu_t F >= tau. With r the centre of mass's offset from the
+contacts' midpoint and x the closing axis, gravity turns the object by m g |(r x z) . x| (nothing when the CoM hangs
+under the axis) and an acceleration a across the axis by at most m a |r_perp| (r_perp: r without its part along x).
+The contact's friction cone couples the two, (f / mu)^2 + (tau / mu_t)^2 <= F^2 per pad, so the least force is
+F = (1 / 2) sqrt((m (g + a) / mu)^2 + (tau / mu_t)^2). The robot knows m (perceived: the completed hull's volume
+times the category's density), the CoM (perceived) and mu (its material's prior in kb/objects.ttl); mu_t, the
+design acceleration a, the margin and the bounds are kb/params.ttl's. A grasp whose CoM lies off its closing axis
+needs a firmer grip: that is what eq. 3's stability term buys.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from affordkb.grasp.candidate import GraspCandidate
+
+GRAVITY = 9.81  # m/s^2
+
+
+@dataclass(frozen=True)
+class GripKnowledge:
+    """What the robot knows of the object it grasps: mass (kg), centre of mass (world, m), friction prior."""
+
+    mass: float | None
+    centre_of_mass: np.ndarray | None
+    friction: float | None
+
+
+def torque(c: GraspCandidate, com: np.ndarray, mass: float, acceleration: float) -> float:
+    """The largest torque (N m) about ``c``'s closing axis that gravity and an ``acceleration`` across the axis put
+    on an object of ``mass`` with its centre of mass at ``com`` (see the module)."""
+    r = np.asarray(com, dtype=float) - c.midpoint
+    x = c.closing / np.linalg.norm(c.closing)
+    gravity = GRAVITY * abs(float(np.cross(r, (0.0, 0.0, 1.0)) @ x))
+    across = acceleration * float(np.linalg.norm(r - (r @ x) * x))
+    return mass * (gravity + across)
+
+
+def required_grip_force(mass: float, friction: float, torque_nm: float, *, torsional: float,
+                        acceleration: float) -> float:
+    """The least force per pad (N) that holds ``mass`` through ``acceleration`` beyond gravity against a torque of
+    ``torque_nm`` about the closing axis (see the module)."""
+    if mass <= 0 or friction <= 0 or torsional <= 0:
+        raise ValueError(f"mass, friction and torsional friction must be positive, got {mass}, {friction}, "
+                         f"{torsional}")
+    return float(np.hypot(mass * (GRAVITY + acceleration) / friction, torque_nm / torsional)) / 2
+
+
+def commanded_grip_force(c: GraspCandidate, know: GripKnowledge) -> float:
+    """The force (N per pad) to squeeze ``c`` with: the margin times the required force, within the bounds; the
+    fixed ``grip_force`` when the robot knows no mass or friction of the object."""
+    from affordkb.kb.params import param
+
+    if know.mass is None or know.friction is None or know.centre_of_mass is None:
+        return float(param("grip_force"))
+    a = param("grip_design_acceleration")
+    need = required_grip_force(know.mass, know.friction, torque(c, know.centre_of_mass, know.mass, a),
+                               torsional=param("pad_torsional_friction"), acceleration=a)
+    return float(np.clip(param("grip_force_margin") * need, param("grip_force_min"), param("grip_force_max")))

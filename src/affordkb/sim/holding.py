@@ -1,0 +1,131 @@
+"""The least grip force that holds an object: a measurement made after a pick, which is oracle knowledge.
+
+The paper's claim that CoM-aware grasps need less grip force is about this number, not about the force a trial
+commands (a force-limited grip squeezes with what it is told). From the state the pick left (the object held
+and lifted), every probe restores that state exactly, squeezes with one force and runs the same test motion
+(``params.json`` "holding": the squeeze settles, then a lift, a carry toward the robot and back, and short jerks
+at full speed); the object holds when both finger pads still touch it at the end and it slipped no more than the
+run's stable slip in the hand. A bisection over the force between a floor and the commanded force brackets the least
+that holds. The world is put back as the pick left it, so the trial goes on as if nothing had been measured.
+
+The figure depends on the contact model: condim, torsional friction and priority (``params.json`` "contact"),
+which a report states beside it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from affordkb.sim import measure
+from affordkb.sim.gripper import set_grip_force
+from affordkb.sim.oracle import outside
+from affordkb.sim.skills import CLOSE, Skills
+
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+@dataclass(frozen=True)
+class HoldingForce:
+    """The least holding force of one grasp.
+
+    ``least`` is the smallest force (N per finger, the unit of ``grip_force``) that held, within ``tolerance``
+    of the largest that did not; None when even the commanded force did not hold through the test motion.
+    """
+
+    least: float | None
+    commanded: float
+    tolerance: float
+    probes: int
+    seconds: float
+
+    def row(self) -> dict:
+        """The measurement as a trial row's plain JSON value."""
+        return {"least": None if self.least is None else round(self.least, 3), "commanded": self.commanded,
+                "tolerance": self.tolerance, "probes": self.probes, "seconds": round(self.seconds, 2)}
+
+
+class _Saved:
+    """Everything a probe changes: MuJoCo's integration state, robosuite's episode clock and the gripper's
+    speed-limited command (robosuite's Panda gripper integrates its action)."""
+
+    def __init__(self, env) -> None:
+        m, d = env.sim.model._model, env.sim.data._data
+        self.state = np.empty(mujoco.mj_stateSize(m, _STATE))
+        mujoco.mj_getState(m, d, self.state, _STATE)
+        self.clock = (env.timestep, env.cur_time, env.done)
+        self.gripper = {k: np.array(g.current_action, copy=True) for k, g in env.robots[0].gripper.items()}
+
+    def restore(self, env) -> None:
+        m, d = env.sim.model._model, env.sim.data._data
+        mujoco.mj_setState(m, d, self.state, _STATE)
+        mujoco.mj_forward(m, d)
+        env.timestep, env.cur_time, env.done = self.clock
+        for k, g in env.robots[0].gripper.items():
+            g.current_action = self.gripper[k].copy()
+
+
+def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max_slip_deg: float) -> bool:
+    """Squeezes ``obj`` (held now) with ``force`` N per finger and runs the test motion from here; True when it
+    is still held at the end and slipped at most ``max_slip_mm`` / ``max_slip_deg`` in the hand. The caller
+    restores the state after (this moves the arm)."""
+    hp = env.params.holding
+    set_grip_force(env, force)
+    hook, env.step_hook = getattr(env, "step_hook", None), None
+    skills = Skills(env, feel=False)
+    skills.grip = CLOSE  # the hand is holding
+    with outside("the judge: least holding force"):
+        tracker = measure.SlipTracker(env, obj)
+        skills.callback = lambda sk, name: (tracker.update(), False)[1]
+        try:
+            if not skills.close(obj).ok:  # the squeeze settles to the new force
+                return False
+            up = skills.current_pose().shifted((0.0, 0.0, hp.lift))
+            # Toward the robot's base (the world's -x): the carry stays within reach from anywhere on the table.
+            path = [(up, None), (up.shifted((-hp.carry, 0.0, 0.0)), None), (up, None)]
+            jerks = ((0, 0, hp.jerk), (0, 0, -hp.jerk), (0, hp.jerk, 0), (0, -hp.jerk, 0))
+            path += [(up.shifted(d), 1.0) for d in jerks]
+            for target, speed in path:
+                if not skills.transport(target, obj, skill="hold", speed=speed).ok:
+                    return False
+            slip = tracker.result()
+            return measure.grasp_held(env, obj) and slip.max_mm <= max_slip_mm and slip.max_deg <= max_slip_deg
+        finally:
+            env.step_hook = hook
+
+
+def least_holding_force(env, obj: str, commanded: float, *, max_slip_mm: float, max_slip_deg: float) -> HoldingForce:
+    """Bisects for the least force that holds ``obj`` (held now, lifted) through the test motion, every probe from
+    the state now; the state, and the commanded force, are restored before it returns."""
+    hp = env.params.holding
+    t0 = time.perf_counter()
+    probes = 0
+    with outside("the judge: least holding force"):
+        saved = _Saved(env)
+
+        def holds(force: float) -> bool:
+            nonlocal probes
+            probes += 1
+            try:
+                return holds_through_motion(env, obj, force, max_slip_mm=max_slip_mm, max_slip_deg=max_slip_deg)
+            finally:
+                saved.restore(env)
+
+        try:
+            if not holds(commanded):
+                least = None
+            elif holds(hp.low):
+                least = hp.low
+            else:
+                lo, hi = hp.low, commanded  # lo did not hold, hi did
+                while hi - lo > hp.tolerance:
+                    mid = (lo + hi) / 2
+                    lo, hi = (lo, mid) if holds(mid) else (mid, hi)
+                least = hi
+        finally:
+            saved.restore(env)
+            set_grip_force(env, commanded)
+    return HoldingForce(least, commanded, hp.tolerance, probes, time.perf_counter() - t0)

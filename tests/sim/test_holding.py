@@ -1,0 +1,62 @@
+"""The least holding force: a bisection that leaves the world as the pick left it, and finds what physics says."""
+
+import numpy as np
+import pytest
+
+from affordkb.sim.env import make_env
+from affordkb.sim.gripper import PhysicsGuard, force_limited_grip
+from affordkb.sim.holding import least_holding_force
+from affordkb.sim.scene import single_object_scene
+from affordkb.sim.skills import Skills, top_down
+
+COMMANDED = 40.0
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make_env(single_object_scene("Box", seed=1), has_offscreen_renderer=False)
+
+
+def _box_bodies(env) -> np.ndarray:
+    return np.unique(env.sim.model.geom_bodyid[env.object_geom_ids["box0"]])
+
+
+def _pick(env) -> None:
+    env.reset()
+    env.settle(10)
+    pos = env.object_pose("box0")[0]
+    height = env.layout.model("box0").facts.dimensions[2]
+    assert Skills(env).pick("box0", top_down(pos + [0, 0, height - 0.025], 0.0), lift_height=0.15).ok
+
+
+def _measure(env, mass_factor: float):
+    with PhysicsGuard(env), force_limited_grip(env, COMMANDED):
+        env.sim.model.body_mass[_box_bodies(env)] *= mass_factor
+        _pick(env)
+        d = env.sim.data
+        before = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), float(d.time), env.timestep)
+        h = least_holding_force(env, "box0", COMMANDED, max_slip_mm=10.0, max_slip_deg=5.0)
+        after = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), float(d.time), env.timestep)
+        ranges = env.sim.model.actuator_forcerange.copy()
+    return h, before, after, ranges
+
+
+def test_the_measurement_puts_the_world_back_as_the_pick_left_it(env):
+    h, before, after, ranges = _measure(env, 1.0)
+    for b, a in zip(before, after):
+        np.testing.assert_array_equal(a, b)
+    # The grip squeezes with the commanded force again, not with the last probe's.
+    from affordkb.sim.gripper import finger_actuators
+
+    assert (ranges[finger_actuators(env)] == [-COMMANDED, COMMANDED]).all()
+    assert h.least is not None and env.params.holding.low <= h.least <= COMMANDED
+    assert h.probes >= 2
+
+
+def test_a_heavier_object_needs_a_firmer_grip(env):
+    light, *_ = _measure(env, 1.0)
+    heavy, *_ = _measure(env, 4.0)
+    assert light.least is not None and heavy.least is not None
+    # Friction holds the weight: four times the mass needs well over twice the squeeze.
+    assert heavy.least > 2 * light.least, (light, heavy)

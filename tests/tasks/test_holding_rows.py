@@ -1,0 +1,53 @@
+"""`affordkb run --holding-force`: each pick's least holding force in the row, measured without changing the trial,
+keyed apart from unmeasured rows, and tabled in the report."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+
+from affordkb.tasks.report import holding_table
+from affordkb.tasks.runner import Trial, row_key
+
+needs_sim = pytest.mark.skipif(importlib.util.find_spec("robosuite") is None,
+                               reason="needs the sim extra (robosuite, mujoco)")
+
+
+@pytest.mark.slow
+@needs_sim
+def test_a_measured_trial_records_the_least_force_and_goes_on_as_an_unmeasured_one():
+    from affordkb.tasks.executor import WorkerContext, run_trial
+
+    ctx = WorkerContext()
+    plain = run_trial(Trial("place_in_container", "geometry", 0, 11, perception="perceived"), ctx)
+    measured = run_trial(Trial("place_in_container", "geometry", 0, 11, perception="perceived",
+                               measure_holding=True), ctx)
+    assert not measured.get("error"), measured["reason"]  # the guard was on: the judge read outside it
+    assert plain["holding_force"] is None and measured["measure_holding"]
+    assert len(measured["holding_force"]) == sum(1 for line in measured["log"] if "least holding force" in line)
+    if measured["pick"]:
+        (h,) = measured["holding_force"]
+        assert h["object"] and h["commanded"] == measured["commanded_force"][0] and h["probes"] >= 1
+        assert h["least"] is None or 0.5 <= h["least"] <= h["commanded"]
+    for k in ("success", "pick", "place", "steps", "slip_mm", "displaced", "grip_force", "reason"):
+        assert measured[k] == plain[k], k
+    assert row_key(plain) != row_key(measured)
+
+
+def _row(method: str, trial: int, least: float | None, obj: str = "mug_1") -> dict:
+    return {"task": "pick_from_clutter", "method": method, "trial": trial, "seed": trial, "perception": "perceived",
+            "measure_holding": True, "holding_force": [{"object": obj, "part": "body", "least": least,
+                                                        "commanded": 40.0, "tolerance": 0.5, "probes": 8}]}
+
+
+def test_the_force_table_compares_each_method_with_geometry_on_the_same_trials():
+    rows = [_row("geometry", 0, 4.0), _row("geometry", 1, 6.0), _row("full", 0, 2.0), _row("full", 1, 3.0),
+            _row("full", 2, None)]
+    table = holding_table(rows)
+    full = next(line for line in table.splitlines() if line.startswith("| Ours (full) | **all**"))
+    cells = [c.strip() for c in full.strip("|").split("|")]
+    assert cells[2:8] == ["3", "1", "2.5", "2.5", "2.9", "40"]
+    assert cells[9] == "-50 % (2)"  # 2.5 against 5.0 on trials 0 and 1; trial 2 held at no force tried
+    assert holding_table([{k: v for k, v in r.items() if k != "holding_force"} for r in rows]) is None
+    assert "condim" in table.splitlines()[0]
