@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from affordkb.grasp.candidate import GraspCandidate
-from affordkb.grasp.force import GRAVITY, GripKnowledge, commanded_grip_force, required_grip_force, torque
+from affordkb.grasp.force import GRAVITY, GripKnowledge, commanded_grip_force, pad_share, required_grip_force, torque
 from affordkb.kb.params import param
 
 
@@ -22,6 +22,16 @@ def test_gravity_turns_an_object_held_beside_its_centre_of_mass_not_one_hanging_
     assert torque(c, [0.0, 0.0, 0.05], 1.0, 0.0) == pytest.approx(0.0)  # hangs under it
     assert torque(c, [0.0, 0.05, 0.1], 1.0, 0.0) == pytest.approx(GRAVITY * 0.05)  # beside it: a lever arm
     assert torque(c, [0.0, 0.0, 0.05], 1.0, 2.0) == pytest.approx(2.0 * 0.05)  # swung by an acceleration
+
+
+def test_a_centre_of_mass_nearer_one_pad_loads_that_pad_more():
+    c = _grasp([0.0, 0.0, 0.1])  # 6 cm wide
+    assert pad_share(c, [0.0, 0.0, 0.05]) == pytest.approx(0.5)
+    assert pad_share(c, [0.015, 0.0, 0.1]) == pytest.approx(0.75)
+    assert pad_share(c, [0.2, 0.0, 0.1]) == 1.0  # far outside the pads: one pad holds it all
+    even = required_grip_force(0.3, 0.5, 0.0, torsional=0.005, acceleration=0.0)
+    uneven = required_grip_force(0.3, 0.5, 0.0, torsional=0.005, acceleration=0.0, share=0.75)
+    assert uneven == pytest.approx(1.5 * even)
 
 
 def test_friction_holds_the_weight_and_a_torque_needs_more():
@@ -44,6 +54,6 @@ def test_the_command_is_the_margin_over_the_need_within_the_hands_bounds():
     com = np.array([0.0, 0.03, 0.1])
     a = param("grip_design_acceleration")
     need = required_grip_force(0.3, 0.5, torque(c, com, 0.3, a), torsional=param("pad_torsional_friction"),
-                               acceleration=a)
+                               acceleration=a, share=pad_share(c, com))
     assert commanded_grip_force(c, GripKnowledge(0.3, com, 0.5)) == pytest.approx(param("grip_force_margin") * need)
     assert commanded_grip_force(c, GripKnowledge(None, None, 0.5)) == param("grip_force")  # knows nothing

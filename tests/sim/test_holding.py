@@ -30,33 +30,45 @@ def _pick(env) -> None:
     assert Skills(env).pick("box0", top_down(pos + [0, 0, height - 0.025], 0.0), lift_height=0.15).ok
 
 
-def _measure(env, mass_factor: float):
+def _state(env) -> np.ndarray:
+    import mujoco
+
+    m, d = env.sim.model._model, env.sim.data._data
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    out = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, out, spec)
+    return out
+
+
+def _measure(env, mass_factor: float = 1.0, measure: bool = True):
+    """Pick the box (its mass scaled), measure (or not), then hold on for a while: the least force found, and the
+    full physics state and warnings after the hold."""
     with PhysicsGuard(env), force_limited_grip(env, COMMANDED):
         env.sim.model.body_mass[_box_bodies(env)] *= mass_factor
         _pick(env)
-        d = env.sim.data
-        before = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), float(d.time), env.timestep)
-        h = least_holding_force(env, "box0", COMMANDED, max_slip_mm=10.0, max_slip_deg=5.0)
-        after = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), float(d.time), env.timestep)
+        h = least_holding_force(env, "box0", COMMANDED, max_slip_mm=10.0, max_slip_deg=5.0) if measure else None
         ranges = env.sim.model.actuator_forcerange.copy()
-    return h, before, after, ranges
+        assert Skills(env).close("box0").ok  # the trial goes on holding
+        return h, _state(env), [w.number for w in env.sim.data.warning], env.timestep, ranges
 
 
 def test_the_measurement_puts_the_world_back_as_the_pick_left_it(env):
-    h, before, after, ranges = _measure(env, 1.0)
-    for b, a in zip(before, after):
-        np.testing.assert_array_equal(a, b)
-    # The grip squeezes with the commanded force again, not with the last probe's.
     from affordkb.sim.gripper import finger_actuators
 
-    assert (ranges[finger_actuators(env)] == [-COMMANDED, COMMANDED]).all()
-    assert h.least is not None and env.params.holding.low <= h.least <= COMMANDED
-    assert h.probes >= 2
+    h, state, warnings, timestep, ranges = _measure(env)
+    _, plain_state, plain_warnings, plain_timestep, _ = _measure(env, measure=False)
+    # What follows the measurement is what follows no measurement, to the bit: the trial goes on as if unmeasured.
+    np.testing.assert_array_equal(state, plain_state)
+    assert (warnings, timestep) == (plain_warnings, plain_timestep)
+    assert (ranges[finger_actuators(env)] == [-COMMANDED, COMMANDED]).all()  # squeezing as commanded again
+    assert h.least is not None and env.params.holding.low < h.least <= COMMANDED
 
 
 def test_a_heavier_object_needs_a_firmer_grip(env):
     light, *_ = _measure(env, 1.0)
     heavy, *_ = _measure(env, 4.0)
+    low = env.params.holding.low
     assert light.least is not None and heavy.least is not None
+    assert light.least > low  # a threshold was found, not the floor
     # Friction holds the weight: four times the mass needs well over twice the squeeze.
     assert heavy.least > 2 * light.least, (light, heavy)

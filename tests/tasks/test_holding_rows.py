@@ -8,7 +8,7 @@ import importlib.util
 import pytest
 
 from affordkb.tasks.report import holding_table
-from affordkb.tasks.runner import Trial, row_key
+from affordkb.tasks.runner import Trial, latest_rows, row_key
 
 needs_sim = pytest.mark.skipif(importlib.util.find_spec("robosuite") is None,
                                reason="needs the sim extra (robosuite, mujoco)")
@@ -25,11 +25,10 @@ def test_a_measured_trial_records_the_least_force_and_goes_on_as_an_unmeasured_o
                                measure_holding=True), ctx)
     assert not measured.get("error"), measured["reason"]  # the guard was on: the judge read outside it
     assert plain["holding_force"] is None and measured["measure_holding"]
-    assert len(measured["holding_force"]) == sum(1 for line in measured["log"] if "least holding force" in line)
-    if measured["pick"]:
-        (h,) = measured["holding_force"]
-        assert h["object"] and h["commanded"] == measured["commanded_force"][0] and h["probes"] >= 1
-        assert h["least"] is None or 0.5 <= h["least"] <= h["commanded"]
+    assert measured["pick"], measured["reason"]  # a plain pick in an open container task: a pick to measure
+    (h,) = measured["holding_force"]
+    assert h["object"] and h["commanded"] == measured["commanded_force"][0] and h["probes"] >= 2
+    assert h["least"] is None or 0.5 <= h["least"] <= h["commanded"]
     for k in ("success", "pick", "place", "steps", "slip_mm", "displaced", "grip_force", "reason"):
         assert measured[k] == plain[k], k
     assert row_key(plain) != row_key(measured)
@@ -51,3 +50,12 @@ def test_the_force_table_compares_each_method_with_geometry_on_the_same_trials()
     assert cells[9] == "-50 % (2)"  # 2.5 against 5.0 on trials 0 and 1; trial 2 held at no force tried
     assert holding_table([{k: v for k, v in r.items() if k != "holding_force"} for r in rows]) is None
     assert "condim" in table.splitlines()[0]
+
+
+def test_a_measured_row_is_not_replaced_by_an_unmeasured_one_of_the_same_trial():
+    measured = {**_row("full", 0, 2.0), "contact": "c1"}
+    plain = {**measured, "measure_holding": False, "holding_force": None}
+    assert latest_rows([measured, plain]) == [measured]  # a plain run after a measured one into the same OUT
+    assert latest_rows([plain, measured]) == [measured]
+    other = {**plain, "contact": "c2"}  # other contact settings: another experiment, the newer row counts
+    assert latest_rows([measured, other]) == [other]

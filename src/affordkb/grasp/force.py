@@ -1,14 +1,15 @@
 """The grip force a grasp commands, from what the robot knows of the object, times a stated margin.
 
-Two pads pressing with F each hold the load m (g + a) by sliding friction when 2 mu F >= m (g + a), and the torque
-about the closing axis by torsional friction when 2 mu_t F >= tau. With r the centre of mass's offset from the
-contacts' midpoint and x the closing axis, gravity turns the object by m g |(r x z) . x| (nothing when the CoM hangs
-under the axis) and an acceleration a across the axis by at most m a |r_perp| (r_perp: r without its part along x).
-The contact's friction cone couples the two, (f / mu)^2 + (tau / mu_t)^2 <= F^2 per pad, so the least force is
-F = (1 / 2) sqrt((m (g + a) / mu)^2 + (tau / mu_t)^2). The robot knows m (perceived: the completed hull's volume
-times the category's density), the CoM (perceived) and mu (its material's prior in kb/objects.ttl); mu_t, the
-design acceleration a, the margin and the bounds are kb/params.ttl's. A grasp whose CoM lies off its closing axis
-needs a firmer grip: that is what eq. 3's stability term buys.
+Two pads press with F each. With r the centre of mass's offset from the contacts' midpoint, x the closing axis and
+w the grasp's width, the pads share the load m (g + a) unequally when the CoM lies off-centre along x: the nearer
+pad carries the share 1/2 + |r . x| / w (capped at all of it). Gravity turns the object about the closing axis
+by m g |(r x z) . x| (nothing when the CoM hangs under the axis), and an acceleration a across the axis by at most
+m a |r_perp| (r_perp: r without its part along x); each pad resists half of that torque. The contact's friction
+cone couples a pad's shear f and torque tau, (f / mu)^2 + (tau / mu_t)^2 <= F^2, so the least force is
+F = sqrt((share m (g + a) / mu)^2 + (torque / (2 mu_t))^2). The robot knows m (perceived: the completed hull's
+volume times the category's density), the CoM (perceived) and mu (its material's prior in kb/objects.ttl); mu_t
+(its pads' torsional friction), the design acceleration a, the margin and the bounds are kb/params.ttl's. A grasp
+whose CoM lies off its closing axis needs a firmer grip: that is what eq. 3's stability term buys.
 """
 
 from __future__ import annotations
@@ -41,14 +42,21 @@ def torque(c: GraspCandidate, com: np.ndarray, mass: float, acceleration: float)
     return mass * (gravity + across)
 
 
+def pad_share(c: GraspCandidate, com: np.ndarray) -> float:
+    """The share of the load the more loaded pad carries (1/2 with the CoM midway between the pads)."""
+    r = np.asarray(com, dtype=float) - c.midpoint
+    x = c.closing / np.linalg.norm(c.closing)
+    return min(1.0, 0.5 + abs(float(r @ x)) / max(c.width, 1e-3))
+
+
 def required_grip_force(mass: float, friction: float, torque_nm: float, *, torsional: float,
-                        acceleration: float) -> float:
+                        acceleration: float, share: float = 0.5) -> float:
     """The least force per pad (N) that holds ``mass`` through ``acceleration`` beyond gravity against a torque of
-    ``torque_nm`` about the closing axis (see the module)."""
+    ``torque_nm`` about the closing axis, the more loaded pad carrying ``share`` of the load (see the module)."""
     if mass <= 0 or friction <= 0 or torsional <= 0:
         raise ValueError(f"mass, friction and torsional friction must be positive, got {mass}, {friction}, "
                          f"{torsional}")
-    return float(np.hypot(mass * (GRAVITY + acceleration) / friction, torque_nm / torsional)) / 2
+    return float(np.hypot(share * mass * (GRAVITY + acceleration) / friction, torque_nm / (2 * torsional)))
 
 
 def commanded_grip_force(c: GraspCandidate, know: GripKnowledge) -> float:
@@ -59,6 +67,7 @@ def commanded_grip_force(c: GraspCandidate, know: GripKnowledge) -> float:
     if know.mass is None or know.friction is None or know.centre_of_mass is None:
         return float(param("grip_force"))
     a = param("grip_design_acceleration")
-    need = required_grip_force(know.mass, know.friction, torque(c, know.centre_of_mass, know.mass, a),
-                               torsional=param("pad_torsional_friction"), acceleration=a)
+    com = know.centre_of_mass
+    need = required_grip_force(know.mass, know.friction, torque(c, com, know.mass, a),
+                               torsional=param("pad_torsional_friction"), acceleration=a, share=pad_share(c, com))
     return float(np.clip(param("grip_force_margin") * need, param("grip_force_min"), param("grip_force_max")))

@@ -31,11 +31,13 @@ class PhysicsGuard:
         m = env.sim.model._model
         self._saved = {f: np.array(getattr(m, f), copy=True) for f in _FIELDS}
 
-    def restore(self) -> None:
+    def restore(self, forward: bool = True) -> None:
+        """Puts the parameters back; ``forward``: then recompute the simulation's derived quantities from them."""
         m = self.env.sim.model._model
         for f, v in self._saved.items():
             getattr(m, f)[...] = v
-        self.env.sim.forward()
+        if forward:
+            self.env.sim.forward()
 
     def __enter__(self) -> PhysicsGuard:
         return self

@@ -2,7 +2,7 @@
 
 The paper's claim that CoM-aware grasps need less grip force is about this number, not about the force a trial
 commands (a force-limited grip squeezes with what it is told). From the state the pick left (the object held
-and lifted), every probe restores that state exactly, squeezes with one force and runs the same test motion
+and lifted), every probe runs on a copy of that state, squeezes with one force and runs the same test motion
 (``params.json`` "holding": the squeeze settles, then a lift, a carry toward the robot and back, and short jerks
 at full speed); the object holds when both finger pads still touch it at the end and it slipped no more than the
 run's stable slip in the hand. A bisection over the force between a floor and the commanded force brackets the least
@@ -14,18 +14,18 @@ which a report states beside it.
 
 from __future__ import annotations
 
+import copy
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from affordkb.sim import measure
-from affordkb.sim.gripper import set_grip_force
+from affordkb.sim.gripper import PhysicsGuard, set_grip_force
 from affordkb.sim.oracle import outside
 from affordkb.sim.skills import CLOSE, Skills
-
-_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 @dataclass(frozen=True)
@@ -49,23 +49,29 @@ class HoldingForce:
 
 
 class _Saved:
-    """Everything a probe changes: MuJoCo's integration state, robosuite's episode clock and the gripper's
-    speed-limited command (robosuite's Panda gripper integrates its action)."""
+    """The state a pick left, kept untouched while probes run on copies of it: MuJoCo's data (every field, the
+    derived ones too: a copy recomputed from the state would differ from them by the last step's integration), the
+    grip's actuator settings, robosuite's episode clock and the gripper's speed-limited command (robosuite's Panda
+    gripper integrates its action)."""
 
     def __init__(self, env) -> None:
-        m, d = env.sim.model._model, env.sim.data._data
-        self.state = np.empty(mujoco.mj_stateSize(m, _STATE))
-        mujoco.mj_getState(m, d, self.state, _STATE)
+        self.data = env.sim.data._data
+        self.physics = PhysicsGuard(env)
         self.clock = (env.timestep, env.cur_time, env.done)
         self.gripper = {k: np.array(g.current_action, copy=True) for k, g in env.robots[0].gripper.items()}
 
-    def restore(self, env) -> None:
-        m, d = env.sim.model._model, env.sim.data._data
-        mujoco.mj_setState(m, d, self.state, _STATE)
-        mujoco.mj_forward(m, d)
-        env.timestep, env.cur_time, env.done = self.clock
-        for k, g in env.robots[0].gripper.items():
-            g.current_action = self.gripper[k].copy()
+    @contextmanager
+    def probe(self, env) -> Iterator[None]:
+        """Within the block the environment steps a copy of the saved data; after it, the saved state again."""
+        env.sim.data._data = copy.copy(self.data)
+        try:
+            yield
+        finally:
+            env.sim.data._data = self.data
+            self.physics.restore(forward=False)
+            env.timestep, env.cur_time, env.done = self.clock
+            for k, g in env.robots[0].gripper.items():
+                g.current_action = self.gripper[k].copy()
 
 
 def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max_slip_deg: float) -> bool:
@@ -99,7 +105,8 @@ def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max
 
 def least_holding_force(env, obj: str, commanded: float, *, max_slip_mm: float, max_slip_deg: float) -> HoldingForce:
     """Bisects for the least force that holds ``obj`` (held now, lifted) through the test motion, every probe from
-    the state now; the state, and the commanded force, are restored before it returns."""
+    the state now (the grip set to squeeze with ``commanded``); the state and the grip are restored before it
+    returns."""
     hp = env.params.holding
     t0 = time.perf_counter()
     probes = 0
@@ -109,23 +116,17 @@ def least_holding_force(env, obj: str, commanded: float, *, max_slip_mm: float, 
         def holds(force: float) -> bool:
             nonlocal probes
             probes += 1
-            try:
+            with saved.probe(env):
                 return holds_through_motion(env, obj, force, max_slip_mm=max_slip_mm, max_slip_deg=max_slip_deg)
-            finally:
-                saved.restore(env)
 
-        try:
-            if not holds(commanded):
-                least = None
-            elif holds(hp.low):
-                least = hp.low
-            else:
-                lo, hi = hp.low, commanded  # lo did not hold, hi did
-                while hi - lo > hp.tolerance:
-                    mid = (lo + hi) / 2
-                    lo, hi = (lo, mid) if holds(mid) else (mid, hi)
-                least = hi
-        finally:
-            saved.restore(env)
-            set_grip_force(env, commanded)
+        if not holds(commanded):
+            least = None
+        elif holds(hp.low):
+            least = hp.low
+        else:
+            lo, hi = hp.low, commanded  # lo did not hold, hi did
+            while hi - lo > hp.tolerance:
+                mid = (lo + hi) / 2
+                lo, hi = (lo, mid) if holds(mid) else (mid, hi)
+            least = hi
     return HoldingForce(least, commanded, hp.tolerance, probes, time.perf_counter() - t0)

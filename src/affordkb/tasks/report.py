@@ -152,8 +152,9 @@ def holding_table(rows: list[dict]) -> str | None:
     c = default_params().contact
     lines = [f"Least holding force (N per finger): bisection over the grip force, every probe from the state the pick "
              f"left, through a lift, a carry and jerks (sim/params.json \"holding\"); contact condim {c.condim}, "
-             f"torsional friction {c.torsional_friction} m, priority {c.priority}. \"vs geometry\": the method's mean "
-             "over the geometry-only mean on the same trials and objects.", "",
+             f"torsional friction {c.torsional_friction} m, priority {c.priority}. \"least / commanded\": the mean "
+             "of each held pick's ratio; \"vs geometry\": the method's mean over the geometry-only mean on the same "
+             "trials and objects (picks held at the commanded force only; those not held are counted apart).", "",
              "| Method | Object | grasps | not held at commanded | least: mean | median | 90th pct | commanded | "
              "least / commanded | vs geometry |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
@@ -174,7 +175,8 @@ def holding_table(rows: list[dict]) -> str | None:
                   f"({len(paired)})") if paired and m != "geometry" else "-"
             stats = (f"{held.mean():.1f} | {np.median(held):.1f} | {np.percentile(held, 90):.1f}" if len(held)
                      else "- | - | -")
-            ratio = f"{held.mean() / commanded:.2f}" if len(held) else "-"
+            ratio = (f"{np.mean([h['least'] / h['commanded'] for _, h in mine if h['least'] is not None]):.2f}"
+                     if len(held) else "-")
             label = "**all**" if obj == "all" else obj
             lines.append(f"| {METHODS[m].title} | {label} | {len(mine)} | {len(mine) - len(held)} | {stats} | "
                          f"{commanded:.0f} | {ratio} | {vs} |")

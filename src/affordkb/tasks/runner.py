@@ -233,10 +233,16 @@ def check_provenance(rows: list[dict], modes: Iterable[str]) -> None:
 
 def latest_rows(rows: list[dict]) -> list[dict]:
     """One row per trial and perception mode, the last written: a trial run again under other settings (a new
-    contact fingerprint, or rows from before it was recorded) replaces the older row in a report."""
+    contact fingerprint, or rows from before it was recorded) replaces the older row in a report. A row that also
+    measured the holding force holds all an unmeasured row of the same settings does: that one never replaces it."""
     last: dict[tuple, dict] = {}
     for r in rows:
-        last[row_key(r)[:-1]] = r
+        key = row_key(r)
+        old = last.get(key[:6])
+        if old is not None and old.get("measure_holding") and not r.get("measure_holding") \
+                and row_key(old)[-1] == key[-1]:
+            continue
+        last[key[:6]] = r
     return list(last.values())
 
 
