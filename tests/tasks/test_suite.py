@@ -64,6 +64,7 @@ def test_resolve_tasks():
     assert [t.slug for t in resolve_tasks("all")] == list(SUITE)
     assert [t.slug for t in resolve_tasks(["suite"])] == list(SUITE)
     assert [t.slug for t in resolve_tasks(["clutter"])] == [CLUTTER]
+    assert [t.slug for t in resolve_tasks(["cut_avoid_blade_grasp,clutter"])] == ["cut_avoid_blade_grasp", CLUTTER]
     assert [t.slug for t in resolve_tasks(["cut_avoid_blade_grasp", "clutter", "cut_avoid_blade_grasp"])] == [
         "cut_avoid_blade_grasp", CLUTTER]
     with pytest.raises(KeyError, match="no suite task 'cut'; tasks: put_mug_in_microwave, .*groups: all, suite"):

@@ -43,7 +43,8 @@ def add_parser(sub) -> None:
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     sp.set_defaults(func=cmd_run)
     sp.add_argument("tasks", nargs="*", metavar="SUITE|TASK",
-                    help="'suite' (all 16 tasks) or task slugs; `affordkb run --list` names them")
+                    help="'suite' (all 16 tasks) or task slugs, separated by spaces or commas; `affordkb run --list` "
+                    "names them")
     sp.add_argument("--list", action="store_true",
                     help="list the suite's tasks, the methods and the disturbances, then stop")
     sp.add_argument("--trials", type=int, default=20, help="trials per task and method (default 20, as the paper)")

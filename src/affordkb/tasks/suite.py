@@ -82,13 +82,15 @@ def _task(slug: str) -> SuiteTask:
 def resolve_tasks(names: list[str] | tuple[str, ...] | str) -> list[SuiteTask]:
     """Suite tasks for names given on a command line: slugs and groups (``all``, ``suite``, ``clutter``).
 
-    Repeats are dropped; the order is the order given (a group in the paper's order).
+    A name may hold several, separated by commas, as ``--method`` takes them. Repeats are dropped; the order is the
+    order given (a group in the paper's order).
 
     Raises:
         KeyError: An unknown name (the message lists the slugs and groups) or no name at all.
     """
     if isinstance(names, str):
         names = [names]
+    names = [n for name in names for n in name.split(",") if n]
     if not names:
         raise KeyError(f"no task named; tasks: {', '.join(SUITE)}; groups: {', '.join(GROUPS)}")
     out: list[SuiteTask] = []
