@@ -40,13 +40,14 @@ def _state(env) -> np.ndarray:
     return out
 
 
-def _measure(env, mass_factor: float = 1.0, measure: bool = True):
-    """Pick the box (its mass scaled), measure (or not), then hold on for a while: the least force found, and the
-    full physics state and warnings after the hold."""
+def _measure(env, mass_factor: float = 1.0, measure: bool = True, commanded: float = COMMANDED):
+    """Pick the box (its mass scaled; the pick squeezes with COMMANDED), measure as if ``commanded`` were the
+    trial's force (or not), then hold on for a while: the least force found, and the full physics state and
+    warnings after the hold."""
     with PhysicsGuard(env), force_limited_grip(env, COMMANDED):
         env.sim.model.body_mass[_box_bodies(env)] *= mass_factor
         _pick(env)
-        h = least_holding_force(env, "box0", COMMANDED, max_slip_mm=10.0, max_slip_deg=5.0) if measure else None
+        h = least_holding_force(env, "box0", commanded, max_slip_mm=10.0, max_slip_deg=5.0) if measure else None
         ranges = env.sim.model.actuator_forcerange.copy()
         assert Skills(env).close("box0").ok  # the trial goes on holding
         return h, _state(env), [w.number for w in env.sim.data.warning], env.timestep, ranges
@@ -61,7 +62,7 @@ def test_the_measurement_puts_the_world_back_as_the_pick_left_it(env):
     np.testing.assert_array_equal(state, plain_state)
     assert (warnings, timestep) == (plain_warnings, plain_timestep)
     assert (ranges[finger_actuators(env)] == [-COMMANDED, COMMANDED]).all()  # squeezing as commanded again
-    assert h.least is not None and env.params.holding.low < h.least <= COMMANDED
+    assert h.held_at_commanded and h.least is not None and env.params.holding.low < h.least <= COMMANDED
 
 
 def test_a_heavier_object_needs_a_firmer_grip(env):
@@ -72,3 +73,7 @@ def test_a_heavier_object_needs_a_firmer_grip(env):
     assert light.least > low  # a threshold was found, not the floor
     # Friction holds the weight: four times the mass needs well over twice the squeeze.
     assert heavy.least > 2 * light.least, (light, heavy)
+    # A trial that commanded half of that gets its figure from above: the search goes up to the hand's peak force.
+    weak, *_ = _measure(env, 4.0, commanded=heavy.least / 2)
+    assert not weak.held_at_commanded and weak.least is not None, weak
+    assert heavy.least / 2 < weak.least <= env.params.holding.high

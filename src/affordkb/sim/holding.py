@@ -33,10 +33,12 @@ class HoldingForce:
     """The least holding force of one grasp.
 
     ``least`` is the smallest force (N per finger, the unit of ``grip_force``) that held, within ``tolerance``
-    of the largest that did not; None when even the commanded force did not hold through the test motion.
+    of the largest that did not; above ``commanded`` when that did not hold (``held_at_commanded`` False); None
+    when even the hand's peak force (``params.json`` "holding" ``high``) did not hold through the test motion.
     """
 
     least: float | None
+    held_at_commanded: bool
     commanded: float
     tolerance: float
     probes: int
@@ -44,7 +46,8 @@ class HoldingForce:
 
     def row(self) -> dict:
         """The measurement as a trial row's plain JSON value."""
-        return {"least": None if self.least is None else round(self.least, 3), "commanded": self.commanded,
+        return {"least": None if self.least is None else round(self.least, 3),
+                "held_at_commanded": self.held_at_commanded, "commanded": self.commanded,
                 "tolerance": self.tolerance, "probes": self.probes, "seconds": round(self.seconds, 2)}
 
 
@@ -105,8 +108,8 @@ def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max
 
 def least_holding_force(env, obj: str, commanded: float, *, max_slip_mm: float, max_slip_deg: float) -> HoldingForce:
     """Bisects for the least force that holds ``obj`` (held now, lifted) through the test motion, every probe from
-    the state now (the grip set to squeeze with ``commanded``); the state and the grip are restored before it
-    returns."""
+    the state now (the grip set to squeeze with ``commanded``): below ``commanded`` when it holds, above it up to the
+    hand's peak force when it does not. The state and the grip are restored before it returns."""
     hp = env.params.holding
     t0 = time.perf_counter()
     probes = 0
@@ -119,14 +122,17 @@ def least_holding_force(env, obj: str, commanded: float, *, max_slip_mm: float, 
             with saved.probe(env):
                 return holds_through_motion(env, obj, force, max_slip_mm=max_slip_mm, max_slip_deg=max_slip_deg)
 
-        if not holds(commanded):
-            least = None
-        elif holds(hp.low):
-            least = hp.low
+        held = holds(commanded)
+        if held:
+            bracket = None if holds(hp.low) else (hp.low, commanded)
         else:
-            lo, hi = hp.low, commanded  # lo did not hold, hi did
+            bracket = (commanded, hp.high) if commanded < hp.high and holds(hp.high) else None
+        if bracket is None:
+            least = hp.low if held else None
+        else:
+            lo, hi = bracket  # lo did not hold, hi did
             while hi - lo > hp.tolerance:
                 mid = (lo + hi) / 2
                 lo, hi = (lo, mid) if holds(mid) else (mid, hi)
             least = hi
-    return HoldingForce(least, commanded, hp.tolerance, probes, time.perf_counter() - t0)
+    return HoldingForce(least, held, commanded, hp.tolerance, probes, time.perf_counter() - t0)

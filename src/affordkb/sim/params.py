@@ -135,6 +135,7 @@ class HoldingParams:
     Forces in N per finger, lengths in m."""
 
     low: float
+    high: float
     tolerance: float
     lift: float
     carry: float

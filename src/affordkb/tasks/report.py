@@ -149,15 +149,17 @@ def holding_table(rows: list[dict]) -> str | None:
     picks = [(r, h) for r in rows for h in (r.get("holding_force") or [])]
     if not picks:
         return None
-    c = default_params().contact
+    sim = default_params()
+    c, high = sim.contact, sim.holding.high
     lines = [f"Least holding force (N per finger): bisection over the grip force, every probe from the state the pick "
-             f"left, through a lift, a carry and jerks (sim/params.json \"holding\"); contact condim {c.condim}, "
-             f"torsional friction {c.torsional_friction} m, priority {c.priority}. \"least / commanded\": the mean "
-             "of each held pick's ratio; \"vs geometry\": the method's mean over the geometry-only mean on the same "
-             "trials and objects (picks held at the commanded force only; those not held are counted apart).", "",
-             "| Method | Object | grasps | not held at commanded | least: mean | median | 90th pct | commanded | "
-             "least / commanded | vs geometry |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             f"left, through a lift, a carry and jerks (sim/params.json \"holding\"), below the commanded force or, "
+             f"when that did not hold, above it up to the hand's peak {high:.0f} N; contact condim {c.condim}, "
+             f"torsional friction {c.torsional_friction} m, priority {c.priority}. The least-force columns count "
+             f"every pick held at {high:.0f} N or less; \"least / commanded\": the mean of those picks' ratios; "
+             "\"vs geometry\": the method's mean over the geometry-only mean on the same trials and objects.", "",
+             "| Method | Object | grasps | not held at commanded | not held at all | least: mean | median | 90th pct | "
+             "commanded | least / commanded | vs geometry |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     least = {(r["task"], r["trial"], r.get("perception", "oracle"), h["object"], r["method"]): h["least"]
              for r, h in picks}
     objects = sorted({h["object"] for _, h in picks})
@@ -177,9 +179,11 @@ def holding_table(rows: list[dict]) -> str | None:
                      else "- | - | -")
             ratio = (f"{np.mean([h['least'] / h['commanded'] for _, h in mine if h['least'] is not None]):.2f}"
                      if len(held) else "-")
+            # Rows from before the search went above the commanded force have no flag: None meant not held at it.
+            slipped = sum(not h.get("held_at_commanded", h["least"] is not None) for _, h in mine)
             label = "**all**" if obj == "all" else obj
-            lines.append(f"| {METHODS[m].title} | {label} | {len(mine)} | {len(mine) - len(held)} | {stats} | "
-                         f"{commanded:.0f} | {ratio} | {vs} |")
+            lines.append(f"| {METHODS[m].title} | {label} | {len(mine)} | {slipped} | {len(mine) - len(held)} | "
+                         f"{stats} | {commanded:.0f} | {ratio} | {vs} |")
     return "\n".join(lines)
 
 
