@@ -13,7 +13,9 @@ Figures printed, per condition: per category and overall, the mean and 95th perc
 both estimates; "shape", the new estimate's mean error against the true model's centroid at one uniform
 density (the volume-weighted centroid of its convex pieces), which leaves out what the uniform-density
 assumption costs (a knife's steel blade outweighs its wooden handle); the completed geometry's bounding-box
-IoU with the true model's; how far the fitted table plane lies from the layout's table top; the worst objects.
+IoU with the true model's; "mass x", the median of the perceived mass (the completed hull's volume times the
+category's density) over the simulator's, which sizes the grip (grasp/force.py); how far the fitted table plane
+lies from the layout's table top; the worst objects.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from affordkb.sim.camera import Cameras
 from affordkb.sim.depth_noise import DepthNoise
 from affordkb.sim.env import make_env
 from affordkb.sim.params import ROBOT_BASE
-from affordkb.sim.poses import object_geometry
+from affordkb.sim.poses import object_geometry, object_mass
 
 CONDITIONS = ("exact", "noisy")
 
@@ -47,7 +49,8 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def measure(builder: SceneGraphBuilder, env, cams: Cameras, rows: list, table: list, where: str) -> None:
-    """Perceive one frame and append (category, new error, old error, IoU, where) per object of the scene."""
+    """Perceive one frame and append (category, new error, old error, IoU, shape error, where, mass ratio) per object
+    of the scene."""
     graph = builder.build(frame_from_sim(cams.render("agentview")))
     if graph.support is None:
         table.append(np.nan)
@@ -62,23 +65,25 @@ def measure(builder: SceneGraphBuilder, env, cams: Cameras, rows: list, table: l
         uniform = hull_mass({str(k): [m.vertices] for k, (_p, m) in enumerate(truth.all_pieces)})[1]
         rows.append((str(o.category).split("#")[-1], float(np.linalg.norm(o.centre_of_mass - truth.com)),
                      float(np.linalg.norm(old - truth.com)), box_iou(geom.bounds, truth.bounds),
-                     float(np.linalg.norm(o.centre_of_mass - uniform)), f"{where} {o.name}"))
+                     float(np.linalg.norm(o.centre_of_mass - uniform)), f"{where} {o.name}",
+                     o.mass / object_mass(env, o.name) if o.mass else np.nan))
 
 
 def report(condition: str, rows: list, table: list, worst: int) -> None:
     by_cat: dict[str, list] = defaultdict(list)
     for r in rows:
-        by_cat[r[0]].append(r[1:5])
+        by_cat[r[0]].append((*r[1:5], r[6]))
     print(f"\n{condition}: {len(rows)} objects in {len(table)} frames; table plane found in "
           f"{int(np.isfinite(table).sum())}, |z - table top| mean {np.nanmean(np.abs(table)) * 1e3:.1f} mm, "
           f"max {np.nanmax(np.abs(table)) * 1e3:.1f} mm")
     print(f"{'category':<14}{'n':>4}  {'new mean':>9}{'new p95':>9}  {'old mean':>9}{'old p95':>9}  {'shape':>6}"
-          f"  {'IoU':>5}")
-    for cat, vals in [*sorted(by_cat.items()), ("overall", [r[1:5] for r in rows])]:
+          f"  {'IoU':>5}  {'mass x':>6}")
+    for cat, vals in [*sorted(by_cat.items()), ("overall", [(*r[1:5], r[6]) for r in rows])]:
         v = np.array(vals)
         new, old = v[:, 0] * 1e3, v[:, 1] * 1e3
         print(f"{cat:<14}{len(v):>4}  {new.mean():>9.1f}{np.percentile(new, 95):>9.1f}  "
-              f"{old.mean():>9.1f}{np.percentile(old, 95):>9.1f}  {v[:, 3].mean() * 1e3:>6.1f}  {v[:, 2].mean():>5.2f}")
+              f"{old.mean():>9.1f}{np.percentile(old, 95):>9.1f}  {v[:, 3].mean() * 1e3:>6.1f}  {v[:, 2].mean():>5.2f}"
+              f"  {np.nanmedian(v[:, 4]):>6.2f}")
     for r in sorted(rows, key=lambda r: -r[1])[:worst]:
         print(f"  worst: {r[5]}: new {r[1] * 1e3:.1f} mm, old {r[2] * 1e3:.1f} mm, IoU {r[3]:.2f}")
 
