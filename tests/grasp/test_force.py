@@ -57,3 +57,4 @@ def test_the_command_is_the_margin_over_the_need_within_the_hands_bounds():
                                acceleration=a, share=pad_share(c, com))
     assert commanded_grip_force(c, GripKnowledge(0.3, com, 0.5)) == pytest.approx(param("grip_force_margin") * need)
     assert commanded_grip_force(c, GripKnowledge(None, None, 0.5)) == param("grip_force")  # knows nothing
+    assert commanded_grip_force(c, GripKnowledge(0.0, com, 0.5)) == param("grip_force")  # a hull that weighs nothing

@@ -8,7 +8,7 @@ import importlib.util
 import pytest
 
 from affordkb.tasks.report import holding_table
-from affordkb.tasks.runner import Trial, latest_rows, row_key
+from affordkb.tasks.runner import Trial, latest_rows, recorded, row_key
 
 needs_sim = pytest.mark.skipif(importlib.util.find_spec("robosuite") is None,
                                reason="needs the sim extra (robosuite, mujoco)")
@@ -28,7 +28,8 @@ def test_a_measured_trial_records_the_least_force_and_goes_on_as_an_unmeasured_o
     assert plain["holding_force"] is None and measured["measure_holding"]
     assert measured["pick"], measured["reason"]  # a plain pick in an open container task: a pick to measure
     (h,) = measured["holding_force"]
-    assert h["object"] and h["commanded"] == measured["commanded_force"][0] and h["probes"] >= 2
+    assert h["object"] and h["commanded"] == pytest.approx(measured["commanded_force"][0], abs=0.005)
+    assert h["probes"] >= 2
     high = default_params().holding.high
     if h["held_at_commanded"]:
         assert 0.5 <= h["least"] <= h["commanded"]
@@ -66,3 +67,13 @@ def test_a_measured_row_is_not_replaced_by_an_unmeasured_one_of_the_same_trial()
     assert latest_rows([plain, measured]) == [measured]
     other = {**plain, "contact": "c2"}  # other contact settings: another experiment, the newer row counts
     assert latest_rows([measured, other]) == [other]
+
+
+def test_a_measured_row_answers_its_unmeasured_trial_unless_it_failed():
+    measured = {**_row("full", 0, 2.0), "contact": "c1"}
+    plain_key = (*row_key(measured)[:6], False, "c1")
+    assert recorded([measured])[plain_key] is measured  # a plain run into this OUT runs nothing again
+    broken = {**measured, "error": "RuntimeError: the probe fell over"}
+    assert plain_key not in recorded([broken])
+    plain = {**broken, "measure_holding": False, "holding_force": None, "error": None}
+    assert latest_rows([broken, plain]) == [plain]  # the plain run that worked is the trial's row

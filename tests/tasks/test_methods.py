@@ -55,7 +55,7 @@ def test_recorded_runs_report_and_resume_only_under_their_own_settings(recorded,
     names = {r["method"] for r in rows}
     assert names <= set(METHODS), names - set(METHODS)
     (tmp_path / runner.RESULTS).write_text("".join(json.dumps(r) + "\n" for r in rows))
-    done = {runner.row_key(r) for r in runner.load_results(tmp_path)}
+    done = runner.recorded(runner.load_results(tmp_path))
     for first in (rows[0], rows[-1]):
         run_seed = next(s for s in range(1000) if runner.trial_seed(s, first["task"], first["trial"]) == first["seed"])
         trials = runner.plan_trials([first["task"]], resolve_methods([first["method"]]), first["trial"] + 1,

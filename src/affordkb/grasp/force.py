@@ -64,7 +64,8 @@ def commanded_grip_force(c: GraspCandidate, know: GripKnowledge) -> float:
     fixed ``grip_force`` when the robot knows no mass or friction of the object."""
     from affordkb.kb.params import param
 
-    if know.mass is None or know.friction is None or know.centre_of_mass is None:
+    # A degenerate perceived hull can weigh nothing: that is not knowing the mass either.
+    if not know.mass or know.mass <= 0 or not know.friction or know.friction <= 0 or know.centre_of_mass is None:
         return float(param("grip_force"))
     a = param("grip_design_acceleration")
     com = know.centre_of_mass

@@ -67,8 +67,9 @@ def finger_force(env) -> float:
 def set_grip_force(env, newtons: float, stiffness: float = 1.0e4) -> None:
     """Turns the finger servos into a force-limited grip of ``newtons`` per finger.
 
-    A stiff servo (``stiffness`` N/m) saturates at the force limit for any object wider than
-    ``newtons / stiffness`` (1 mm at 10 N), so the squeeze no longer depends on the width.
+    A stiff servo (``stiffness`` N/m, each finger driven toward closed) saturates at the force limit on any object
+    wider than ``2 * newtons / stiffness`` (2 mm at 10 N, 14 mm at 70 N), so the squeeze no longer depends on the
+    width; on a narrower one it presses ``stiffness`` times the finger's distance from closed.
     """
     if newtons <= 0:
         raise ValueError(f"grip force must be positive, got {newtons}")

@@ -5,8 +5,11 @@ commands (a force-limited grip squeezes with what it is told). From the state th
 and lifted), every probe runs on a copy of that state, squeezes with one force and runs the same test motion
 (``params.json`` "holding": the squeeze settles, then a lift, a carry toward the robot and back, and short jerks
 at full speed); the object holds when both finger pads still touch it at the end and it slipped no more than the
-run's stable slip in the hand. A bisection over the force between a floor and the commanded force brackets the least
-that holds. The world is put back as the pick left it, so the trial goes on as if nothing had been measured.
+run's stable slip in the hand. A bisection over the force brackets the least that holds: between a floor and the
+commanded force, or, when that did not hold, between it and the hand's peak force. The figure is the force the
+servos pressed at that probe, which is less than the one asked for on a part too narrow for the servo to saturate
+(sim.gripper.set_grip_force). The world is put back as the pick left it, so the trial goes on as if nothing had
+been measured.
 
 The figure depends on the contact model: condim, torsional friction and priority (``params.json`` "contact"),
 which a report states beside it.
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from affordkb.sim import measure
-from affordkb.sim.gripper import PhysicsGuard, set_grip_force
+from affordkb.sim.gripper import PhysicsGuard, finger_force, set_grip_force
 from affordkb.sim.oracle import outside
 from affordkb.sim.skills import CLOSE, Skills
 
@@ -32,14 +35,17 @@ from affordkb.sim.skills import CLOSE, Skills
 class HoldingForce:
     """The least holding force of one grasp.
 
-    ``least`` is the smallest force (N per finger, the unit of ``grip_force``) that held, within ``tolerance``
-    of the largest that did not; above ``commanded`` when that did not hold (``held_at_commanded`` False); None
-    when even the hand's peak force (``params.json`` "holding" ``high``) did not hold through the test motion.
+    ``least`` is the force (N per finger, the unit of ``grip_force``) the servos pressed at the smallest force
+    asked that held: within ``tolerance`` of the largest asked that did not, or the floor (``params.json``
+    "holding" ``low``) when that held. It is above ``commanded`` when that did not hold (``held_at_commanded``
+    False), and None when even the most the hand pressed, ``reach`` (the peak force ``high`` asked, less on a
+    narrow part), did not hold through the test motion.
     """
 
     least: float | None
     held_at_commanded: bool
     commanded: float
+    reach: float
     tolerance: float
     probes: int
     seconds: float
@@ -48,6 +54,7 @@ class HoldingForce:
         """The measurement as a trial row's plain JSON value."""
         return {"least": None if self.least is None else round(self.least, 3),
                 "held_at_commanded": self.held_at_commanded, "commanded": self.commanded,
+                "reach": round(self.reach, 3),
                 "tolerance": self.tolerance, "probes": self.probes, "seconds": round(self.seconds, 2)}
 
 
@@ -77,10 +84,11 @@ class _Saved:
                 g.current_action = self.gripper[k].copy()
 
 
-def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max_slip_deg: float) -> bool:
-    """Squeezes ``obj`` (held now) with ``force`` N per finger and runs the test motion from here; True when it
-    is still held at the end and slipped at most ``max_slip_mm`` / ``max_slip_deg`` in the hand. The caller
-    restores the state after (this moves the arm)."""
+def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max_slip_deg: float
+                         ) -> tuple[bool, float]:
+    """Squeezes ``obj`` (held now) with ``force`` N per finger and runs the test motion from here: whether it is
+    still held at the end and slipped at most ``max_slip_mm`` / ``max_slip_deg`` in the hand, and the force the
+    servos pressed once the squeeze settled. The caller restores the state after (this moves the arm)."""
     hp = env.params.holding
     set_grip_force(env, force)
     hook, env.step_hook = getattr(env, "step_hook", None), None
@@ -91,7 +99,8 @@ def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max
         skills.callback = lambda sk, name: (tracker.update(), False)[1]
         try:
             if not skills.close(obj).ok:  # the squeeze settles to the new force
-                return False
+                return False, finger_force(env)
+            pressed = finger_force(env)
             up = skills.current_pose().shifted((0.0, 0.0, hp.lift))
             # Toward the robot's base (the world's -x): the carry stays within reach from anywhere on the table.
             path = [(up, None), (up.shifted((-hp.carry, 0.0, 0.0)), None), (up, None)]
@@ -99,9 +108,10 @@ def holds_through_motion(env, obj: str, force: float, *, max_slip_mm: float, max
             path += [(up.shifted(d), 1.0) for d in jerks]
             for target, speed in path:
                 if not skills.transport(target, obj, skill="hold", speed=speed).ok:
-                    return False
+                    return False, pressed
             slip = tracker.result()
-            return measure.grasp_held(env, obj) and slip.max_mm <= max_slip_mm and slip.max_deg <= max_slip_deg
+            held = measure.grasp_held(env, obj) and slip.max_mm <= max_slip_mm and slip.max_deg <= max_slip_deg
+            return held, pressed
         finally:
             env.step_hook = hook
 
@@ -112,15 +122,15 @@ def least_holding_force(env, obj: str, commanded: float, *, max_slip_mm: float, 
     hand's peak force when it does not. The state and the grip are restored before it returns."""
     hp = env.params.holding
     t0 = time.perf_counter()
-    probes = 0
+    pressed: dict[float, float] = {}  # by the force asked, what the servos pressed
     with outside("the judge: least holding force"):
         saved = _Saved(env)
 
         def holds(force: float) -> bool:
-            nonlocal probes
-            probes += 1
             with saved.probe(env):
-                return holds_through_motion(env, obj, force, max_slip_mm=max_slip_mm, max_slip_deg=max_slip_deg)
+                held, pressed[force] = holds_through_motion(env, obj, force, max_slip_mm=max_slip_mm,
+                                                            max_slip_deg=max_slip_deg)
+            return held
 
         held = holds(commanded)
         if held:
@@ -128,11 +138,12 @@ def least_holding_force(env, obj: str, commanded: float, *, max_slip_mm: float, 
         else:
             bracket = (commanded, hp.high) if commanded < hp.high and holds(hp.high) else None
         if bracket is None:
-            least = hp.low if held else None
+            least = pressed[hp.low] if held else None
         else:
             lo, hi = bracket  # lo did not hold, hi did
             while hi - lo > hp.tolerance:
                 mid = (lo + hi) / 2
                 lo, hi = (lo, mid) if holds(mid) else (mid, hi)
-            least = hi
-    return HoldingForce(least, held, commanded, hp.tolerance, probes, time.perf_counter() - t0)
+            least = pressed[hi]
+    reach = pressed[max(pressed)]
+    return HoldingForce(least, held, commanded, reach, hp.tolerance, len(pressed), time.perf_counter() - t0)

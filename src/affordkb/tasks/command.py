@@ -173,7 +173,7 @@ def _run(args) -> int:
         if unknown or not modes:
             raise ValueError(f"--perception takes perceived, oracle or both (comma list), not {args.perception!r}")
         trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb, modes, args.holding_force)
-        recorded = {runner.row_key(r) for r in runner.load_results(out)}
+        recorded = runner.recorded(runner.load_results(out))
         before = sum(t.key in recorded for t in trials)
         print(f"affordkb run: {len(trials)} trials ({len(tasks)} tasks x {len(methods)} methods x {args.trials}"
               f"{f' x {len(modes)} perception modes' if len(modes) > 1 else ''}, perception {','.join(modes)}), "

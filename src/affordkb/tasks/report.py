@@ -9,6 +9,7 @@ from pathlib import Path
 
 from affordkb.tasks.methods import ABLATIONS, METHODS
 from affordkb.tasks.metrics import Summary, overall, summarize, summarize_group
+from affordkb.tasks.runner import row_key
 
 # The paper's Table III (cluttered manipulation): success, collision, stability (%).
 PAPER_TABLE_III = {
@@ -153,15 +154,19 @@ def holding_table(rows: list[dict]) -> str | None:
     c, high = sim.contact, sim.holding.high
     lines = [f"Least holding force (N per finger): bisection over the grip force, every probe from the state the pick "
              f"left, through a lift, a carry and jerks (sim/params.json \"holding\"), below the commanded force or, "
-             f"when that did not hold, above it up to the hand's peak {high:.0f} N; contact condim {c.condim}, "
-             f"torsional friction {c.torsional_friction} m, priority {c.priority}. The least-force columns count "
-             f"every pick held at {high:.0f} N or less; \"least / commanded\": the mean of those picks' ratios; "
-             "\"vs geometry\": the method's mean over the geometry-only mean on the same trials and objects.", "",
+             f"when that did not hold, above it up to the hand's peak {high:.0f} N; the force is what the servos "
+             f"pressed, which on a narrow part is less than asked. Contact condim {c.condim}, torsional friction "
+             f"{c.torsional_friction} m, priority {c.priority}. \"not held at all\": not at the most the servos "
+             "pressed; the least-force columns count every other pick; \"least / commanded\": the mean of those "
+             "picks' ratios; \"vs geometry\": the method's mean over the geometry-only mean on the same trials "
+             "(task, trial, seed, disturbance, perception and contact) and objects.", "",
              "| Method | Object | grasps | not held at commanded | not held at all | least: mean | median | 90th pct | "
              "commanded | least / commanded | vs geometry |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    least = {(r["task"], r["trial"], r.get("perception", "oracle"), h["object"], r["method"]): h["least"]
-             for r, h in picks}
+    def same(r: dict, h: dict) -> tuple:  # the trial and object, whatever the method
+        return (*row_key(r)[:1], *row_key(r)[2:6], row_key(r)[-1], h["object"])
+
+    least = {(*same(r, h), r["method"]): h["least"] for r, h in picks}
     objects = sorted({h["object"] for _, h in picks})
     for m in METHODS:
         for obj in [*objects, "all"]:
@@ -170,8 +175,7 @@ def holding_table(rows: list[dict]) -> str | None:
                 continue
             held = np.array([h["least"] for _, h in mine if h["least"] is not None], dtype=float)
             commanded = float(np.mean([h["commanded"] for _, h in mine]))
-            paired = [(v, least.get((r["task"], r["trial"], r.get("perception", "oracle"), h["object"], "geometry")))
-                      for r, h in mine if (v := h["least"]) is not None]
+            paired = [(v, least.get((*same(r, h), "geometry"))) for r, h in mine if (v := h["least"]) is not None]
             paired = [(v, g) for v, g in paired if g is not None]
             vs = (f"{100 * (np.mean([v for v, _ in paired]) / np.mean([g for _, g in paired]) - 1):+.0f} % "
                   f"({len(paired)})") if paired and m != "geometry" else "-"

@@ -234,16 +234,33 @@ def check_provenance(rows: list[dict], modes: Iterable[str]) -> None:
 def latest_rows(rows: list[dict]) -> list[dict]:
     """One row per trial and perception mode, the last written: a trial run again under other settings (a new
     contact fingerprint, or rows from before it was recorded) replaces the older row in a report. A row that also
-    measured the holding force holds all an unmeasured row of the same settings does: that one never replaces it."""
+    measured the holding force holds all an unmeasured row of the same settings does: that one never replaces it,
+    unless the measured trial ended in an error."""
     last: dict[tuple, dict] = {}
     for r in rows:
         key = row_key(r)
         old = last.get(key[:6])
-        if old is not None and old.get("measure_holding") and not r.get("measure_holding") \
-                and row_key(old)[-1] == key[-1]:
+        if old is not None and _covers(old, key):
             continue
         last[key[:6]] = r
     return list(last.values())
+
+
+def _covers(measured: dict, key: tuple) -> bool:
+    """Whether ``measured`` (a row) holds all that a row of ``key`` without the holding measurement would."""
+    return (bool(measured.get("measure_holding")) and not measured.get("error") and not key[6]
+            and row_key(measured)[:6] == key[:6] and row_key(measured)[-1] == key[-1])
+
+
+def recorded(rows: list[dict]) -> dict[tuple, dict]:
+    """The rows by the trial key they answer: a measured row that did not fail answers its unmeasured trial too,
+    so a run without ``--holding-force`` into an OUT of measured rows runs nothing again."""
+    out = {row_key(r): r for r in rows}
+    for r in rows:
+        plain = (*row_key(r)[:6], False, row_key(r)[-1])
+        if _covers(r, plain):
+            out.setdefault(plain, r)
+    return out
 
 
 def row_key(row: dict) -> tuple:
@@ -347,11 +364,10 @@ def run(trials: list[Trial], out: Path, workers: int = 1, progress: bool = True,
     Raises MixedRows, before any trial runs, when OUT holds rows of another experiment (:func:`check_provenance`)
     and `allow_mixed` is not set."""
     rows = load_results(out)
-    recorded = {row_key(r) for r in rows}
-    todo = [t for t in trials if t.key not in recorded]
+    done = recorded(rows)
+    todo = [t for t in trials if t.key not in done]
     if todo and not allow_mixed:
         check_provenance(rows, {t.perception for t in trials})
-    done = {row_key(r): r for r in rows}
     log = ResultLog(out)
     bar = _progress(len(trials), len(trials) - len(todo), progress)
     try:
