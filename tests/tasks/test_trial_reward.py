@@ -16,8 +16,12 @@ def test_a_perceived_trials_reward_is_its_goal(monkeypatch):
     from affordkb.tasks.runner import Trial
 
     rewards: list[float] = []
-    last: dict = {}
-    reward, close = AffordEnv.reward, AffordEnv.close
+    last: dict = {"steps": 0}
+    reward, close, step = AffordEnv.reward, AffordEnv.close, AffordEnv.step
+
+    def stepping(self, action):
+        last["steps"] += 1  # robosuite's control steps (a joint-space reconfigure steps MuJoCo itself)
+        return step(self, action)
 
     def recorded(self, action=None):
         rewards.append(reward(self, action))  # every control step's, as robosuite's step() computes it
@@ -29,9 +33,10 @@ def test_a_perceived_trials_reward_is_its_goal(monkeypatch):
 
     monkeypatch.setattr(AffordEnv, "reward", recorded)
     monkeypatch.setattr(AffordEnv, "close", closing)
+    monkeypatch.setattr(AffordEnv, "step", stepping)
     row = run_trial(Trial("place_in_container", "full", 0, 11, perception="perceived"), WorkerContext())
     assert not row.get("error"), row["reason"]
     assert last["perceived"]  # the guard was on throughout: the judge read the simulator outside it
     assert last["success"] == all(row["goal"].values()) and last["reward"] == float(last["success"])
-    assert len(rewards) >= row["steps"] > 0 and set(rewards) <= {0.0, 1.0}
+    assert len(rewards) == last["steps"] > 0 and row["steps"] > 0 and set(rewards) <= {0.0, 1.0}
     assert (1.0 in rewards) >= last["success"]  # a goal reached was rewarded on the step that reached it
