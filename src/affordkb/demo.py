@@ -108,14 +108,25 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
             print(f"  video {video}: {rec.frames} frames at {rec.fps:g} per second, {rec.p.width}x{rec.p.height}")
         for line in result.log:
             print(f"  {line}")
-        if result.success:
+        # The robot's "held" is its hand's feel (width and force); the verdict printed is the judge's, who sees
+        # whether both pads touch the object after the fact.
+        from affordkb.sim.measure import grasp_held
+        from affordkb.sim.oracle import outside
+
+        with outside("the judge: the demo's verdict"):
+            judged = result.success and grasp_held(p.env, obj)
+        if judged:
             print(f"  success: held by the {result.part}, lifted {result.lifted_cm:.1f} cm, slip "
                   f"{result.slip_mm:.1f} mm / {result.slip_deg:.1f} deg, grip force {result.grip_force:.1f} N")
+        elif result.success:
+            print(f"  failed: the hand felt a hold, but the object is not between the pads (lifted "
+                  f"{result.lifted_cm:.1f} cm, slip {result.slip_mm:.1f} mm)")
         else:
             print(f"  failed: {result.reason}")
-        (run / "outcome.json").write_text(json.dumps(result.__dict__, indent=2, default=str))
+        (run / "outcome.json").write_text(json.dumps({**result.__dict__, "judged_held": judged}, indent=2,
+                                                     default=str))
     elif video is not None:
         print(f"\nno video: nothing was executed (--no-execute), so {video} was not written")
     print(f"\ndone in {time.perf_counter() - t_start:.0f} s; wrote {', '.join(sorted(f.name for f in run.iterdir()))} "
           f"in {run}")
-    return 0 if (result is None or result.success) else 1
+    return 0 if (result is None or judged) else 1
