@@ -32,11 +32,15 @@ class GripKnowledge:
     friction: float | None
 
 
+def _offset(c: GraspCandidate, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The centre of mass's offset from the contacts' midpoint, and the unit closing axis."""
+    return np.asarray(com, dtype=float) - c.midpoint, c.closing / np.linalg.norm(c.closing)
+
+
 def torque(c: GraspCandidate, com: np.ndarray, mass: float, acceleration: float) -> float:
     """The largest torque (N m) about ``c``'s closing axis that gravity and an ``acceleration`` across the axis put
     on an object of ``mass`` with its centre of mass at ``com`` (see the module)."""
-    r = np.asarray(com, dtype=float) - c.midpoint
-    x = c.closing / np.linalg.norm(c.closing)
+    r, x = _offset(c, com)
     gravity = GRAVITY * abs(float(np.cross(r, (0.0, 0.0, 1.0)) @ x))
     across = acceleration * float(np.linalg.norm(r - (r @ x) * x))
     return mass * (gravity + across)
@@ -44,8 +48,7 @@ def torque(c: GraspCandidate, com: np.ndarray, mass: float, acceleration: float)
 
 def pad_share(c: GraspCandidate, com: np.ndarray) -> float:
     """The share of the load the more loaded pad carries (1/2 with the CoM midway between the pads)."""
-    r = np.asarray(com, dtype=float) - c.midpoint
-    x = c.closing / np.linalg.norm(c.closing)
+    r, x = _offset(c, com)
     return min(1.0, 0.5 + abs(float(r @ x)) / max(c.width, 1e-3))
 
 

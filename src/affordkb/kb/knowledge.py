@@ -39,18 +39,19 @@ class CategoryKnowledge:
                 return v
         return None
 
+    def _material(self, cls: URIRef, prop: URIRef) -> float | None:
+        material = self._first(cls, AKB.typicalMaterial)
+        v = self.kb.value(material, prop) if material is not None else None
+        return float(v.toPython()) if v is not None else None
+
     def density(self, cls: URIRef) -> float | None:
         """kg/m^3 of the category's typical material, or None when the KB does not know it."""
-        material = self._first(cls, AKB.typicalMaterial)
-        d = self.kb.value(material, AKB.density) if material is not None else None
-        return float(d.toPython()) if d is not None else None
+        return self._material(cls, AKB.density)
 
     def friction(self, cls: URIRef) -> float | None:
         """The friction prior of the category's typical material against the robot's pads, or None when the KB does
         not know it."""
-        material = self._first(cls, AKB.typicalMaterial)
-        mu = self.kb.value(material, AKB.friction) if material is not None else None
-        return float(mu.toPython()) if mu is not None else None
+        return self._material(cls, AKB.friction)
 
     def symmetry(self, cls: URIRef) -> URIRef | None:
         return self._first(cls, AKB.typicalSymmetry)

@@ -274,7 +274,7 @@ def _measure_holding(pipe, obj: str, ex, log: TrialLog) -> None:
     h = least_holding_force(pipe.env, obj, ex.commanded_force, max_slip_mm=params.stable_slip_mm,
                             max_slip_deg=params.stable_slip_deg)
     log.holding.append({"object": obj, "part": ex.part, **h.row()})
-    held = (f"{h.least:.1f} N" if h.least is not None else f"not held at {pipe.env.params.holding.high:.0f} N") + (
+    held = (f"{h.least:.1f} N" if h.least is not None else f"not held at {h.reach:.0f} N, the most pressed") + (
         "" if h.held_at_commanded else f", not held at the commanded {h.commanded:.1f} N")
     log.lines.append(f"{obj}: least holding force {held} ({h.probes} probes, {h.seconds:.1f} s)")
 
