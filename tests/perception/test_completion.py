@@ -329,3 +329,30 @@ def test_built_in_scene_target_is_completed(builder, scenes, scene):
     assert set(geom.parts) <= set(truth.parts)
     assert box_iou(geom.bounds, truth.bounds) >= 0.5
     assert np.linalg.norm(geom.com - truth.com) < 0.02
+
+
+def test_a_body_mask_spilling_over_the_handle_leaves_the_handle_graspable(know):
+    """A noisy detector's body mask takes in a few pixels of the handle. Mirrored through the body's axis, those
+    few points grew the body's hull over the whole handle (a perceived mug 11 cm across, the demo's seed 2), no
+    point of the handle was left on the object's surface, and the planner found no handle grasp at all."""
+    from affordkb.grasp.sampler import sample_antipodal
+
+    r = 0.035
+    body = cylinder(r, 0.09)
+    handle = standing(trimesh.creation.box(extents=(0.01, 0.026, 0.05)), (0.0, r + 0.011))
+    handle.apply_translation((0.0, 0.0, 0.02))  # it hangs off the body's side, clear of the table
+    frame, label = render([TABLE, FLOOR, body, handle], NEAR)
+    true_body, true_handle = label == 3, label == 4
+    ys = np.full(label.shape, np.nan)
+    ys[true_handle] = frame.points(true_handle)[:, 1]
+    outer = true_handle & (ys > r + 0.02)  # the handle's far end, 2 cm and more out of the body
+    assert 5 <= outer.sum() < 0.5 * true_handle.sum()
+    masks = {"body": true_body | outer, "handle": true_handle & ~outer}
+    mask = true_body | true_handle
+    support = fit_support(frame, mask)
+    det = Detection(label="mug", mask=mask, score=1.0, name="mug0", parts=masks)
+    obj = perceive(frame, det, "mug0", AKB.Mug, know, {"body": AKB.Body, "handle": AKB.Handle}, support)
+    geom = perceived_geometry(obj, support, know)
+    reach = np.linalg.norm(geom.parts["body"].vertices[:, :2], axis=1).max()
+    assert reach < r + 0.01, f"the body's hull reaches {reach * 100:.1f} cm from its axis (radius {r * 100:.1f} cm)"
+    assert sample_antipodal(geom, part="handle", n=300, seed=0), "no grasp of the handle"

@@ -79,6 +79,12 @@ def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know
                           lo=pts.min(axis=0), hi=pts.max(axis=0), hull=convex_hull(pts))
     if det.parts:
         part_points = {part: frame.points(m & mask) for part, m in exclusive_parts(det.parts).items()}
+        if category in {AKB.Mug, AKB.Cup} and {"body", "handle"} <= part_points.keys():
+            from affordkb.perception.parts import handle_spill
+
+            spill = handle_spill(part_points["body"])
+            part_points["handle"] = np.vstack([part_points["handle"], part_points["body"][spill]])
+            part_points["body"] = part_points["body"][~spill]
     else:  # no part masks from the detector: split the points as the category's part layout says
         from affordkb.perception.parts import segment_parts
 

@@ -10,7 +10,8 @@ which split to look for.
   (tools lying down)             cross-section (height off the support times width) into a thick and a
                                  thin side: a blade or a tip is the thin side, a head the thick one.
   Body alone                     every point.
-The thresholds are data in kb/params.ttl.
+With part masks from the detector, a round body's mask that spills over the handle's root is mended by the
+same circle (:func:`handle_spill`). The thresholds are data in kb/params.ttl.
 """
 
 from __future__ import annotations
@@ -66,6 +67,15 @@ def _neck(points: np.ndarray) -> dict[str, np.ndarray]:
             break
     neck = z >= neck_from
     return {"body": ~neck, "neck": neck}
+
+
+def handle_spill(body: np.ndarray) -> np.ndarray:
+    """Which of a round body's points stand out of its circle by more than handle_gap: the handle's, taken in by a
+    body mask a few pixels too large where the two meet. Mirrored through the body's axis (perception.completion),
+    a few such points would grow the body's hull over the handle, and no grasp of the handle would be left."""
+    if len(body) < MIN_PART_POINTS:
+        return np.zeros(len(body), bool)
+    return _handle_ring(body)["handle"]
 
 
 def _handle_ring(points: np.ndarray) -> dict[str, np.ndarray]:
