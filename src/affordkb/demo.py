@@ -114,7 +114,7 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
         from affordkb.sim.oracle import outside
 
         with outside("the judge: the demo's verdict"):
-            judged = result.success and grasp_held(p.env, obj)
+            judged = result.success and grasp_held(p.env, p.env.true_name(obj))
         if judged:
             print(f"  success: held by the {result.part}, lifted {result.lifted_cm:.1f} cm, slip "
                   f"{result.slip_mm:.1f} mm / {result.slip_deg:.1f} deg, grip force {result.grip_force:.1f} N")

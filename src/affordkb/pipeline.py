@@ -101,7 +101,20 @@ class Pipeline(PerceivedScene):
         frame = frame_from_sim(self.camera_rig().render(self.camera), time=time_s)
         expect = self.expectations(held) if self.perception == "perceived" else ()
         self._graph_episode = self._episode
-        return self.perceive_frame(frame, target=target, held=held, detector=self.detector(), expect=expect)
+        graph = self.perceive_frame(frame, target=target, held=held, detector=self.detector(), expect=expect)
+        if self.perception == "perceived":
+            self._identify(graph)
+        return graph
+
+    def _identify(self, graph: SceneGraph) -> None:
+        """The judge notes which simulated object each perceived one is (sim.identity): perception's names are its
+        own, and what the judge measures of "mug0" it must measure on the mug the robot saw as mug0."""
+        from affordkb.sim.identity import identify
+        from affordkb.sim.oracle import outside
+
+        seen = [(o.name, str(o.category).split("#")[-1], np.median(o.points, axis=0)) for o in graph.objects]
+        with outside("the judge: which simulated object each perceived one is"):
+            self.env.judged_names = identify(self.env, seen)
 
     def expectations(self, held: str | None = None) -> list:
         """What the robot expects to see, by name (perception.association): each object of this episode's last

@@ -134,8 +134,11 @@ class Executive:
         from affordkb.sim.oracle import outside
         from affordkb.sim.skills import Outcome, Pose, Reason
 
+        # The simulator's name of the object perceived as plan.object (sim.identity): the skills hand it only to the
+        # judge's measurements (the slip in the hand, the pads' contacts); what the robot decides goes by its own.
+        real = self.env.true_name(plan.object)
         with outside("the judge: the lift's height"):
-            z0 = float(self.env.object_pose(plan.object)[0][2])
+            z0 = float(self.env.object_pose(real)[0][2])
         t0 = time.perf_counter()
         replans = 0
         # A force-limited grip: the position servo would squeeze a thin handle far less than a body.
@@ -150,7 +153,7 @@ class Executive:
                     mon.set_pick(c.pose, skills.p.pregrasp_standoff, skills.p.lift_height, c.width)
                 # After a replan the arm is wherever the trigger left it: plan its configuration (IK) for the
                 # new grasp rather than rotating there under OSC from a posture made for the old one.
-                out = skills.pick(plan.object, pose, plan_arm=True if replans else None)
+                out = skills.pick(real, pose, plan_arm=True if replans else None)
                 if out.reason is not Reason.ABORTED or mon is None or not mon.triggered:
                     break
                 trig = mon.triggers[-1]
@@ -160,11 +163,11 @@ class Executive:
                     log.append(f"attempt {attempt}: replan limit ({max_replans}) reached")
                     break
                 replans += 1
-                held = skills.holds(plan.object)
+                held = skills.holds(real)
                 new = self._replan(plan, skills, mon, held)
                 if held:  # the grasp is made: only the lift is left, and replanning the grasp would undo it
                     top = float(c.pose[2, 3]) + skills.p.lift_height
-                    out = skills.lift(plan.object, max(0.0, top - float(skills.current_pose().pos[2])))
+                    out = skills.lift(real, max(0.0, top - float(skills.current_pose().pos[2])))
                     break
                 if not new.ranked:
                     flagged = new.rejected.get("flagged", 0)
@@ -175,17 +178,17 @@ class Executive:
                 log.append(f"attempt {attempt}: replan {replans}: grasp {new.best.id} on the {new.best.part} "
                            f"(was {c.id} on the {c.part})")
                 c = new.best
-            held = skills.holds(plan.object)
+            held = skills.holds(real)
             with outside("the judge: lift, grip force"):
-                lifted = (float(self.env.object_pose(plan.object)[0][2]) - z0) * 100
-                force = measure.grip_force(self.env, plan.object).mean
+                lifted = (float(self.env.object_pose(real)[0][2]) - z0) * 100
+                force = measure.grip_force(self.env, real).mean
         log.append(f"attempt {attempt}: grasp {c.id} on the {c.part}: {out.reason.value} "
                    f"({out.steps} control steps, {time.perf_counter() - t0:.1f} s), lifted {lifted:.1f} cm, "
                    f"grip {commanded:.1f} N")
         if out.ok and held:
             slip = out.detail.get("slip")
             with outside("the judge: the part touched"):
-                part = touched_part(self.env, plan.object) or c.part
+                part = touched_part(self.env, real) or c.part
             return Execution(True, attempt, c.id, part, "ok", slip and slip.max_mm, slip and slip.max_deg,
                              force, lifted, replans=replans, planned_part=c.part, commanded_force=commanded)
         return Execution(False, attempt, None, None, out.reason.value, replans=replans, planned_part=c.part)
@@ -234,8 +237,8 @@ class Executive:
                 skills.retreat(skills.p.pregrasp_standoff)
             target = skills.command.shifted((0.0, 0.0, z - float(skills.command.pos[2])))
             if held:
-                return skills.transport(target, mon.obj if mon is not None else None, skill="retreat",
-                                        speed=mp.retreat_speed)
+                held_obj = self.env.true_name(mon.obj) if mon is not None else None  # for the judge's slip
+                return skills.transport(target, held_obj, skill="retreat", speed=mp.retreat_speed)
             return skills.move_to(target, skill="retreat", speed=mp.retreat_speed, pos_tol=mp.retreat_pos_tolerance)
         finally:
             if mon is not None:
@@ -266,7 +269,7 @@ class Executive:
                 out = action(skills)
                 if out.reason is not Reason.ABORTED or mon is None or not mon.triggered or replans >= max_replans:
                     break
-                if not skills.holds(obj):
+                if not skills.holds(self.env.true_name(obj)):
                     break  # let go already: there is nothing left to carry
                 replans += 1
                 self._replan(_Held(obj), skills, mon, held=True)

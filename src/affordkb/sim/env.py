@@ -125,6 +125,8 @@ class AffordEnv(ManipulationEnv):
         self.msaa_samples = msaa_samples
         self.params = params or default_params()
         self.objects: dict[str, PartObject] = {}
+        # The judge's: which simulated object each perceived name is (sim.identity), set after each look.
+        self.judged_names: dict[str, str] = {}
         defaults = dict(
             robots="Panda",
             controller_configs=absolute_osc_config(),
@@ -249,6 +251,11 @@ class AffordEnv(ManipulationEnv):
     @property
     def gripper(self):
         return self.robots[0].gripper["right"]
+
+    def true_name(self, name: str) -> str:
+        """The simulator's name of the object the robot calls ``name`` (the judge's reading, sim.identity): what
+        the judge measures of an object the robot names, it measures on this one."""
+        return self.judged_names.get(name, name)
 
     def object_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """World position and (w, x, y, z) quaternion of an object's root body."""

@@ -127,6 +127,7 @@ class MeasureParams:
     displacement_threshold: float
     on_xy_distance: float
     in_margin: float
+    identity_distance: float  # m in the table's plane: a perceived object further from each of its category is none
 
 
 @dataclass(frozen=True)

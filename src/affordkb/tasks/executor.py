@@ -271,7 +271,7 @@ def _measure_holding(pipe, obj: str, ex, log: TrialLog) -> None:
     from affordkb.sim.holding import least_holding_force
 
     params = trial_params()
-    h = least_holding_force(pipe.env, obj, ex.commanded_force, max_slip_mm=params.stable_slip_mm,
+    h = least_holding_force(pipe.env, pipe.env.true_name(obj), ex.commanded_force, max_slip_mm=params.stable_slip_mm,
                             max_slip_deg=params.stable_slip_deg)
     log.holding.append({"object": obj, "part": ex.part, **h.row()})
     held = (f"{h.least:.1f} N" if h.least is not None else f"not held at {h.reach:.0f} N, the most pressed") + (
