@@ -11,13 +11,14 @@ which split to look for.
                                  thin side: a blade or a tip is the thin side, a head the thick one.
   Body alone                     every point.
 With part masks from the detector, a round body's mask that spills over the handle's root is mended by the
-same circle (:func:`handle_spill`). The thresholds are data in kb/params.ttl.
+same circle (:func:`mend_handle`). The thresholds are data in kb/params.ttl.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from rdflib import URIRef
+from scipy.spatial import cKDTree
 
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
@@ -69,13 +70,21 @@ def _neck(points: np.ndarray) -> dict[str, np.ndarray]:
     return {"body": ~neck, "neck": neck}
 
 
-def handle_spill(body: np.ndarray) -> np.ndarray:
-    """Which of a round body's points stand out of its circle by more than handle_gap: the handle's, taken in by a
-    body mask a few pixels too large where the two meet. Mirrored through the body's axis (perception.completion),
-    a few such points would grow the body's hull over the handle, and no grasp of the handle would be left."""
+def mend_handle(body: np.ndarray, handle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A round body's and its handle's points from a detector's part masks, with the body's spill mended: its
+    points standing out of its circle by more than handle_gap are the handle's when they touch the handle's points
+    (within cluster_voxel), else neither's (a neighbour's edge, taken in by a mask too large).
+
+    Mirrored through the body's axis (perception.completion), a few points of the handle's root in the body's mask
+    grew the body's hull over the whole handle, and no grasp of the handle was left."""
     if len(body) < MIN_PART_POINTS:
-        return np.zeros(len(body), bool)
-    return _handle_ring(body)["handle"]
+        return body, handle
+    out = _handle_ring(body)["handle"]
+    spill = body[out]
+    if len(handle) and len(spill):
+        touches = cKDTree(handle).query(spill, distance_upper_bound=param("cluster_voxel"))[0] < np.inf
+        handle = np.vstack([handle, spill[touches]])
+    return body[~out], handle
 
 
 def _handle_ring(points: np.ndarray) -> dict[str, np.ndarray]:
