@@ -334,25 +334,27 @@ def test_built_in_scene_target_is_completed(builder, scenes, scene):
 def test_a_body_mask_spilling_over_the_handle_leaves_the_handle_graspable(know):
     """A noisy detector's body mask takes in a few pixels of the handle. Mirrored through the body's axis, those
     few points grew the body's hull over the whole handle (a perceived mug 11 cm across, the demo's seed 2), no
-    point of the handle was left on the object's surface, and the planner found no handle grasp at all. What stands
-    out of the body's circle and does not touch the handle (a neighbour's edge) is neither part's: in the handle, it
-    made a 15 cm handle whose grasps closed on air (the demo's seed 3)."""
+    point of the handle was left on the object's surface, and the planner found no handle grasp at all. And the
+    handle's mask over the body's wall made a handle 5 cm long, whose 6.5 cm grasp closed on the body (the demo's
+    seed 15)."""
     from affordkb.grasp.sampler import sample_antipodal
 
     r = 0.035
     body = cylinder(r, 0.09)
     handle = standing(trimesh.creation.box(extents=(0.01, 0.026, 0.05)), (0.0, r + 0.011))
     handle.apply_translation((0.0, 0.0, 0.02))  # it hangs off the body's side, clear of the table
-    neighbour = cylinder(0.03, 0.12, (0.0, -0.12))
-    frame, label = render([TABLE, FLOOR, body, handle, neighbour], NEAR)
+    frame, label = render([TABLE, FLOOR, body, handle], NEAR)
     true_body, true_handle = label == 3, label == 4
     ys = np.full(label.shape, np.nan)
     ys[true_handle] = frame.points(true_handle)[:, 1]
     outer = true_handle & (ys > r + 0.02)  # the handle's far end, 2 cm and more out of the body
     assert 5 <= outer.sum() < 0.5 * true_handle.sum()
-    edge = (label == 5) & (np.cumsum(label == 5, axis=1) <= 2)  # the neighbour's near edge, 2 pixels wide
-    masks = {"body": true_body | outer | edge, "handle": true_handle & ~outer}
-    mask = true_body | true_handle | edge
+    yb = np.full(label.shape, np.nan)
+    yb[true_body] = frame.points(true_body)[:, 1]
+    wall = true_body & (yb > r - 0.008)  # the body's wall beside the handle, in the handle's mask instead
+    assert wall.sum() >= 5
+    masks = {"body": (true_body & ~wall) | outer, "handle": (true_handle & ~outer) | wall}
+    mask = true_body | true_handle
     support = fit_support(frame, mask)
     det = Detection(label="mug", mask=mask, score=1.0, name="mug0", parts=masks)
     obj = perceive(frame, det, "mug0", AKB.Mug, know, {"body": AKB.Body, "handle": AKB.Handle}, support)
@@ -360,5 +362,5 @@ def test_a_body_mask_spilling_over_the_handle_leaves_the_handle_graspable(know):
     reach = np.linalg.norm(geom.parts["body"].vertices[:, :2], axis=1).max()
     assert reach < r + 0.01, f"the body's hull reaches {reach * 100:.1f} cm from its axis (radius {r * 100:.1f} cm)"
     assert sample_antipodal(geom, part="handle", n=300, seed=0), "no grasp of the handle"
-    hb = geom.parts["handle"].bounds  # the neighbour's edge went to neither part
-    assert hb[0, 1] > r - 0.01 and hb[1, 1] < r + 0.011 + 0.013 + 0.005, hb
+    hb = geom.parts["handle"].bounds  # and the body's wall is not the handle's
+    assert hb[0, 1] > r - 0.002 and hb[1, 1] < r + 0.011 + 0.013 + 0.005, hb

@@ -42,7 +42,7 @@ from affordkb.kb.knowledge import CategoryKnowledge
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
 from affordkb.perception.frame import FrameError, RGBDFrame
-from affordkb.perception.parts import _circle  # the least-squares circle part segmentation fits
+from affordkb.perception.parts import _circle, mend_handle  # the circle part segmentation fits
 
 if TYPE_CHECKING:
     from affordkb.perception.objects import PerceivedObject
@@ -278,13 +278,26 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
     centre = axis_centre(base) if stands else None
     wall = know.wall_thickness(obj.category) if stands else None
     seen = {name: seen_part(pts, support) for name, _cls, pts in pieces}
+    classes = {name: cls for name, cls, _pts in pieces}
+    body = next((n for n, c in classes.items() if c is not None and stands and round_part(know, obj.category, c)
+                 and know.is_a(c, AKB.Body)), None)
+    handle = next((n for n, c in classes.items() if c is not None and know.is_a(c, AKB.Handle)), None)
+    if body is not None and handle is not None and len(seen[body]) >= MIN_POINTS:
+        # A mug's: the masks' overlaps are mended by the body's circle, fitted again without the points standing
+        # out of it (the handle's root in the body's mask pulls the first fit towards the handle).
+        centre, radius = axis_circle(base)
+        for _ in range(2):
+            inside = base[np.linalg.norm(base[:, :2] - centre, axis=1) <= radius + param("handle_gap")]
+            if len(inside) < MIN_POINTS:
+                break
+            centre, radius = axis_circle(inside)
+        seen[body], seen[handle] = mend_handle(seen[body], seen[handle], centre, radius)
     # A mug's handle is an overhang: taken down to the table it becomes a slab no gripper closes on. A tool's
     # lies on the table, and a camera above sees its top and little of its sides: it is taken down, as every
     # other part is, or the fingers planned around its seen top would close below it, in the table.
     # (A standing round object's handle is a mug's or a cup's, however low it is seen.)
     drop = {name: cls is None or not know.is_a(cls, AKB.Handle) or (not stands and lying(seen[name], support))
             for name, cls, _pts in pieces}
-    classes = {name: cls for name, cls, _pts in pieces}
     seams, under = stacking(seen, {n: c for n, c in classes.items() if drop[n]}, know)
     out = {}
     for name, cls, _pts in pieces:
@@ -394,8 +407,13 @@ def vessel_wall(points: np.ndarray, support: SupportPlane, centre: np.ndarray, w
 
 
 def axis_centre(points: np.ndarray) -> np.ndarray:
-    """(x, y) of a round part's vertical axis: a least-squares circle on the rim of its footprint, the points
-    within axis_rim_width of the footprint's convex hull.
+    """(x, y) of a round part's vertical axis: the centre of :func:`axis_circle`."""
+    return axis_circle(points)[0]
+
+
+def axis_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """(x, y) of a round part's vertical axis and its radius: a least-squares circle on the rim of its footprint,
+    the points within axis_rim_width of the footprint's convex hull.
 
     A camera above a round part sees its front wall and its top: the top's far edge closes the footprint's
     outline into the whole circle, while the top's inside (a can's lid, a bottle's shoulder step, a mug's
@@ -405,10 +423,10 @@ def axis_centre(points: np.ndarray) -> np.ndarray:
     try:
         outline = ConvexHull(xy)
     except QhullError:  # all in a line: nothing to tell the rim from
-        return _circle(xy)[0]
+        return _circle(xy)
     inside = -(xy @ outline.equations[:, :2].T + outline.equations[:, 2]).max(axis=1)  # distance to the outline
     rim = xy[inside <= param("axis_rim_width")]
-    return _circle(rim if len(rim) >= 3 else xy)[0]
+    return _circle(rim if len(rim) >= 3 else xy)
 
 
 def upright(points: np.ndarray) -> bool:

@@ -79,10 +79,6 @@ def perceive(frame: RGBDFrame, det: Detection, name: str, category: URIRef, know
                           lo=pts.min(axis=0), hi=pts.max(axis=0), hull=convex_hull(pts))
     if det.parts:
         part_points = {part: frame.points(m & mask) for part, m in exclusive_parts(det.parts).items()}
-        if category in {AKB.Mug, AKB.Cup} and {"body", "handle"} <= part_points.keys():
-            from affordkb.perception.parts import mend_handle
-
-            part_points["body"], part_points["handle"] = mend_handle(part_points["body"], part_points["handle"])
     else:  # no part masks from the detector: split the points as the category's part layout says
         from affordkb.perception.parts import segment_parts
 

@@ -70,31 +70,40 @@ def _neck(points: np.ndarray) -> dict[str, np.ndarray]:
     return {"body": ~neck, "neck": neck}
 
 
-def mend_handle(body: np.ndarray, handle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A round body's and its handle's points from a detector's part masks, with the body's spill mended: its
-    points standing out of its circle by more than handle_gap are the handle's when they touch the handle's points
-    (within cluster_voxel), else neither's (a neighbour's edge, taken in by a mask too large).
+def mend_handle(body: np.ndarray, handle: np.ndarray, centre: np.ndarray, radius: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """A round body's and its handle's points from a detector's part masks, mended by the body's circle (``centre``,
+    ``radius``) where a mask took in the other part: the handle's points within handle_gap of the circle are the
+    body's wall, and the body's points standing out of it by more are the handle's when they touch the handle's
+    points (within cluster_voxel), else neither's (a neighbour's edge, taken in by a mask too large).
 
-    Mirrored through the body's axis (perception.completion), a few points of the handle's root in the body's mask
-    grew the body's hull over the whole handle, and no grasp of the handle was left."""
-    if len(body) < MIN_PART_POINTS:
-        return body, handle
-    out = _handle_ring(body)["handle"]
-    spill = body[out]
-    if len(handle) and len(spill):
-        touches = cKDTree(handle).query(spill, distance_upper_bound=param("cluster_voxel"))[0] < np.inf
-        handle = np.vstack([handle, spill[touches]])
-    return body[~out], handle
+    Mirrored through the body's axis (perception.completion), a few points of the handle in the body's mask grew
+    the body's hull over the whole handle, and no grasp of the handle was left; the body's wall in the handle's
+    mask made a handle twice its length, whose grasps closed on the body."""
+    limit = radius + param("handle_gap")
+    out = np.linalg.norm(body[:, :2] - centre, axis=1) > limit
+    wall = np.linalg.norm(handle[:, :2] - centre, axis=1) <= limit
+    own, spill = handle[~wall], body[out]
+    if len(own) and len(spill):
+        touches = cKDTree(own).query(spill, distance_upper_bound=param("cluster_voxel"))[0] < np.inf
+        own = np.vstack([own, spill[touches]])
+    return np.vstack([body[~out], handle[wall]]), own
 
 
-def _handle_ring(points: np.ndarray) -> dict[str, np.ndarray]:
+def _body_circle(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """The circle of a round body's footprint, fitted on its middle heights (a handle's root and a rim's lip left
+    out), then again on the points near the first circle, so that a handle does not pull it out."""
     z = points[:, 2]
     mid = points[(z > np.percentile(z, 20)) & (z < np.percentile(z, 80))]
     centre, r = _circle(mid[:, :2])
-    # Refit on the points near the first circle, so that the handle does not pull the body's circle out.
     near = np.abs(np.linalg.norm(mid[:, :2] - centre, axis=1) - r) < 0.01
     if near.sum() >= 3:
         centre, r = _circle(mid[near, :2])
+    return centre, r
+
+
+def _handle_ring(points: np.ndarray) -> dict[str, np.ndarray]:
+    centre, r = _body_circle(points)
     handle = np.linalg.norm(points[:, :2] - centre, axis=1) > r + param("handle_gap")
     return {"body": ~handle, "handle": handle}
 
