@@ -61,6 +61,7 @@ graph of its scene id (the file's base name).
                 add_candidates/2,
                 drop_plan/1
               ]).
+:- use_module(regrasp, [turn_first/3]).
 :- use_module(explain, [explain/2]).
 
 :- prolog_load_context(directory, Dir),

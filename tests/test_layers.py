@@ -31,7 +31,8 @@ LAYERS: list[tuple[str, ...]] = [
     ("tasks", "api"),
     ("cli",),  # cli.py: mounts api (serve) and tasks (run)
 ]
-MODULES = {"demo": "pipeline", "perceived_scene": "pipeline"}  # top-level modules that belong to another's unit
+# Top-level modules that belong to another's unit.
+MODULES = {"demo": "pipeline", "perceived_scene": "pipeline", "regrasp": "pipeline"}
 FOR_ALL = {"paths", "params_file", "__init__"}  # affordkb.paths, the parameter-file reader, and affordkb itself
 LEVEL = {unit: i for i, layer in enumerate(LAYERS) for unit in layer}
 

@@ -49,8 +49,10 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     into (None: none). 0 when the pick holds (or nothing was executed), else 1."""
     t_start = time.perf_counter()
     from affordkb.grasp.draw import draw_grasps
+    from affordkb.kb.params import param
     from affordkb.perception.draw import draw
     from affordkb.pipeline import Pipeline
+    from affordkb.regrasp import plan_turn
 
     run = Path(out_dir) / f"demo-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     run.mkdir(parents=True, exist_ok=True)
@@ -96,14 +98,32 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
         print("  why this grasp (explain/2):")
         print("    " + "\n    ".join(plan.explanation.splitlines()[:40]))
     (run / "plan.json").write_text(json.dumps(plan.to_dict(), indent=2))
+    turn = None
+    if plan.best is None:
+        step(5, f"no grasp of the {', '.join(show(x) for x in plan.grasp_parts) or 'part'} is acceptable where "
+                f"{obj} stands: turn it first?")
+        turn = plan_turn(p, str(ins.task.term), obj, "full")
+        if turn is None:
+            print("  no: the knowledge allows no turn (turn_first/3), or no turn frees the part")
+        else:
+            print(f"  {turn.summary()}")
+            print("  why it may be turned (explain/2):")
+            print("    " + "\n    ".join(turn.explanation.splitlines()[:20]))
 
     result = None
     if execute:
         step(6, "execution: the Panda picks with the ranked grasps until one holds")
         with recording(p, video, lambda: "success" if result.success else f"failed: {result.reason}") as rec:
+            turned = 0
+            for _ in range(int(param("max_turns"))):  # turned and still walled in: turn again from where it stands
+                if turn is None:
+                    break
+                plan = _turn_then_plan(p, turn, str(ins.task.term), obj, rec)
+                turned += 1
+                turn = None if plan.best is not None else plan_turn(p, str(ins.task.term), obj, "full")
             if rec is not None:
                 rec.planned(plan)
-            result = p.execute(plan)
+            result = p.execute(plan) if not turned else _pick_where_it_stands(p, plan, str(ins.task.term), obj)
         if rec is not None:
             print(f"  video {video}: {rec.frames} frames at {rec.fps:g} per second, {rec.p.width}x{rec.p.height}")
         for line in result.log:
@@ -130,3 +150,46 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     print(f"\ndone in {time.perf_counter() - t_start:.0f} s; wrote {', '.join(sorted(f.name for f in run.iterdir()))} "
           f"in {run}")
     return 0 if (result is None or judged) else 1
+
+
+def _turn_then_plan(p, turn, task: str, obj: str, rec):
+    """Turn the object (regrasp.execute_turn), look again and plan the task's grasp on what is seen now."""
+    from affordkb.regrasp import execute_turn
+
+    if rec is not None:
+        rec.planned(turn.via)
+    picked, down = execute_turn(p, turn)
+    for line in picked.log:
+        print(f"  turning: {line}")
+    if down is None or not down.ok:
+        print(f"  turning failed: {picked.reason if down is None else down.reason.value}; planning where it is")
+    else:
+        print(f"  set down turned by {turn.angle * 180 / 3.141592653589793:+.0f} deg; looking again")
+    p.perceive()
+    p.perceive(target=obj, time_s=float(p.env.sim.data.time))
+    plan, _target, _checker = p.plan(task, obj, "full")
+    print("  " + plan.summary().replace("\n", "\n  "))
+    return plan
+
+
+def _pick_where_it_stands(p, plan, task: str, obj: str):
+    """Pick after a turn. Resetting the scene to try the next grasp, as Pipeline.execute does, would undo the turn:
+    after a failed try the hand rises, looks again and plans again from where things are (at most
+    kb/params.ttl turned_pick_attempts tries)."""
+    from affordkb.kb.params import param
+
+    log: list[str] = []
+    for i in range(int(param("turned_pick_attempts"))):
+        result = p.execute(plan, attempts=1)
+        log += [f"try {i + 1}: {line}" for line in result.log]
+        if result.success or i + 1 == int(param("turned_pick_attempts")):
+            break
+        p.retreat(p.skills)
+        p.perceive()
+        p.perceive(target=obj, time_s=float(p.env.sim.data.time))
+        plan, _target, _checker = p.plan(task, obj, "full")
+        if plan.best is None:
+            log.append(f"try {i + 2}: no acceptable grasp where {obj} stands now")
+            break
+    result.log = log
+    return result

@@ -47,6 +47,7 @@ class Execution:
     kb_seconds: float = 0.0  # in the store and the rules, over every monitored control step
     steps: int = 0  # control steps, over every attempt
     commanded_force: float | None = None  # N per pad, what the grip was told to squeeze with (grasp.force)
+    grasp_pose: np.ndarray | None = None  # 4x4, the planned grasp that held (a replan's, after one)
 
 
 class Executive:
@@ -190,7 +191,8 @@ class Executive:
             with outside("the judge: the part touched"):
                 part = touched_part(self.env, real) or c.part
             return Execution(True, attempt, c.id, part, "ok", slip and slip.max_mm, slip and slip.max_deg,
-                             force, lifted, replans=replans, planned_part=c.part, commanded_force=commanded)
+                             force, lifted, replans=replans, planned_part=c.part, commanded_force=commanded,
+                             grasp_pose=c.pose.copy())
         return Execution(False, attempt, None, None, out.reason.value, replans=replans, planned_part=c.part)
 
     def _replan(self, plan: GraspPlan | _Held, skills, mon, held: bool) -> GraspPlan | None:

@@ -121,6 +121,16 @@ class ObjectGeometry:
         hulls = {p: hull_mesh(pts) for p, pts in part_points.items()}
         return cls(name, hulls, com, pieces={p: [h] for p, h in hulls.items()})
 
+    def moved(self, transform: np.ndarray) -> ObjectGeometry:
+        """The same object moved rigidly by a 4x4 world transform (where it would be after the motion)."""
+        t = np.asarray(transform, dtype=float)
+
+        def move(m: trimesh.Trimesh) -> trimesh.Trimesh:
+            return trimesh.Trimesh(vertices=m.vertices @ t[:3, :3].T + t[:3, 3], faces=m.faces, process=False)
+
+        return ObjectGeometry(self.name, {p: move(m) for p, m in self.parts.items()}, t[:3, :3] @ self.com + t[:3, 3],
+                              pieces={p: [move(m) for m in ms] for p, ms in self.pieces.items()})
+
     # -- queries -----------------------------------------------------------------------------------
     @property
     def all_pieces(self) -> list[tuple[str, trimesh.Trimesh]]:

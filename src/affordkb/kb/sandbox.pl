@@ -74,6 +74,7 @@ entry_point(akb_grasp:task/1).
 entry_point(akb_grasp:grasp_part/3).
 entry_point(akb_grasp:forbidden_part/3).
 entry_point(akb_grasp:suits_task/2).
+entry_point(akb_regrasp:turn_first/3).
 entry_point(akb_choice:method/2).
 entry_point(akb_choice:candidate/6).
 entry_point(akb_choice:approach/3).

@@ -1,0 +1,128 @@
+"""Turning an object before the grasp a task needs: pick it by another part, set it down turned, grasp again.
+
+When the planner accepts no grasp of the part a task needs where the object stands (a mug's handle walled in by
+its neighbours), rules/regrasp.pl's turn_first/3 says whether the object may be picked by another part first, and
+by which. Of the turns (the multiples of kb/params.ttl turn_step) that keep the object turn_clearance from its
+neighbours, the one taken is that for which the same planner, on the object's perceived geometry turned about the
+vertical through that pick's grasp, accepts the most grasps of the part the task needs. The robot then picks the
+object by that part, sets it down turned where it stood and lets go; the grasp it then executes is planned on what
+it sees after the turn, not on the prediction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from affordkb.geometry.bodies import body, min_distance
+from affordkb.grasp.candidate import GraspCandidate
+from affordkb.grasp.collision import CollisionChecker
+from affordkb.grasp.plan import GraspPlan
+from affordkb.kb.explain import render_proof
+from affordkb.kb.goals import Var, goal
+from affordkb.kb.namespace import AKB
+from affordkb.kb.params import param
+from affordkb.kb.terms import Term
+
+PLACING = str(AKB.PickAndPlaceTask)  # the task the object is picked by to turn it
+
+
+@dataclass
+class Turn:
+    """A turn decided on: pick ``via``'s best grasp (on ``part``), turn by ``angle``, set down, grasp again."""
+
+    part: str  # the part it is turned by, as the planner names parts ("body")
+    via: GraspPlan  # the plan of the pick that turns it (akb:PickAndPlaceTask)
+    angle: float  # rad about the vertical through via.best's grasp, counter-clockwise seen from above
+    predicted: GraspPlan  # the task's plan on the object as it would stand turned
+    explanation: str  # why the object may be turned by that part (explain/2 of turn_first/3)
+
+    @property
+    def grasp(self) -> GraspCandidate:
+        return self.via.ranked[0]
+
+    def summary(self) -> str:
+        best = self.predicted.best
+        return (f"turn {self.via.object} by {np.degrees(self.angle):+.0f} deg, picked by the {self.part} (grasp "
+                f"{self.grasp.id}); turned, {len(self.predicted.ranked)} grasps of the "
+                f"{best.part if best else '-'} are acceptable")
+
+
+def turns(step_deg: float) -> list[float]:
+    """The turns tried, the smallest first: +-step, +-2 step, ... up to half a turn (rad)."""
+    n = int(round(180.0 / step_deg))
+    out = []
+    for k in range(1, n + 1):
+        out += [k * step_deg] if k * step_deg >= 180.0 - 1e-9 else [k * step_deg, -k * step_deg]
+    return [float(np.radians(a)) for a in out]
+
+
+def turned_about(axis_xy: np.ndarray, angle: float) -> np.ndarray:
+    """The 4x4 rotation by ``angle`` about the vertical through ``axis_xy``."""
+    t = np.eye(4)
+    t[:3, :3] = Rotation.from_euler("z", angle).as_matrix()
+    centre = np.array([axis_xy[0], axis_xy[1], 0.0])
+    t[:3, 3] = centre - t[:3, :3] @ centre
+    return t
+
+
+def plan_turn(pipe, task: str, obj: str, method: str = "full") -> Turn | None:
+    """The turn that frees the part ``task`` needs of ``obj`` (see the module), or None: the knowledge allows none,
+    no grasp to turn it by is acceptable, or no turn frees the part."""
+    rows = pipe.engine.query(goal("turn_first", task, obj, Var("P")), scene=pipe.scene, limit=1).rows
+    if not rows:
+        return None
+    part_iri = rows[0]["P"]
+    proof = pipe.engine.query(goal("explain", Term("turn_first", (task, obj, part_iri)), Var("E")),
+                              scene=pipe.scene, limit=1).rows
+    explanation = render_proof(proof[0]["E"]) if proof else ""
+    via, _target, _checker = pipe.plan(PLACING, obj, method)
+    local = str(part_iri).split("#")[-1]
+    part = local[len(obj) + 1:] if local.startswith(f"{obj}_") else local  # the planner's part name ("body")
+    via.ranked = [c for c in via.ranked if c.part == part]  # the part the rule allows turning it by
+    if not via.ranked:
+        return None
+    geometries, table_top = pipe.scene_geometry()
+    here = geometries[obj]
+    neighbours = [body(n, [m.vertices for _p, m in g.all_pieces]) for n, g in geometries.items() if n != obj]
+    best = None
+    for angle in turns(param("turn_step")):
+        moved = here.moved(turned_about(via.ranked[0].pose[:2, 3], angle))
+        mine = body(obj, [m.vertices for _p, m in moved.all_pieces])
+        if any(min_distance(mine, n) < param("turn_clearance") for n in neighbours):
+            continue
+        checker = CollisionChecker.from_geometries({**geometries, obj: moved}, table_top, preshape=False,
+                                                   self_margin=pipe.self_margin())
+        predicted = pipe.planner.plan(pipe.scene, task, moved, checker, method, explain=False)
+        # The turn that frees the part most (the most acceptable grasps; the smaller turn of two as free): a turn
+        # that frees it barely, in a prediction on perceived geometry, often frees it not at all once done.
+        if predicted.ranked and (best is None or len(predicted.ranked) > len(best.predicted.ranked)):
+            best = Turn(part, via, angle, predicted, explanation)
+    return best
+
+
+def execute_turn(pipe, turn: Turn, monitor: bool = True):
+    """Pick the object by the turn's grasp, carry it back over where it stood turned by the turn's angle, set it
+    down there, let go and rise to the safe height. Returns (the pick's Execution, the set-down's Outcome or None
+    when the pick failed)."""
+    from affordkb.sim.skills import Pose, flipped
+
+    picked = pipe.execute(turn.via, monitor=monitor)
+    if not picked.success:
+        return picked, None
+    # About the grasp that held: the vertical through it is the one turned about. The hand took it as planned or
+    # turned 180 degrees about its approach (Skills.nearest), and the object turns with the hand: turned from the
+    # planned twin, a +90 degree turn of the hand as it holds would be a -90 degree turn of the object.
+    planned = Pose(picked.grasp_pose[:3, 3], picked.grasp_pose[:3, :3])
+    hand = pipe.skills.current_pose().rot
+    held = min((planned, flipped(planned)), key=lambda g: Rotation.from_matrix(g.rot @ hand.T).magnitude())
+    rot = turned_about(held.pos[:2], turn.angle)[:3, :3] @ held.rot
+    down = Pose(held.pos + (0.0, 0.0, param("set_down_clearance")), rot)
+    # The skills take the simulator's name of the object for the judge's measurements (sim.identity).
+    held = pipe.env.true_name(turn.via.object)
+    out = pipe.carry(turn.via.object, lambda sk: sk.place(down, held), monitor=monitor)
+    if out.ok:
+        pipe.retreat(pipe.skills)
+    return picked, out
