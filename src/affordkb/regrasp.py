@@ -4,9 +4,10 @@ When the planner accepts no grasp of the part a task needs where the object stan
 its neighbours), rules/regrasp.pl's turn_first/3 says whether the object may be picked by another part first, and
 by which. Of the turns (the multiples of kb/params.ttl turn_step) that keep the object turn_clearance from its
 neighbours, the one taken is that for which the same planner, on the object's perceived geometry turned about the
-vertical through that pick's grasp, accepts the most grasps of the part the task needs. The robot then picks the
-object by that part, sets it down turned where it stood and lets go; the grasp it then executes is planned on what
-it sees after the turn, not on the prediction.
+vertical through that pick's grasp, accepts the most grasps of the part the task needs, among the turns that leave
+turned_part_in_sight of that part in the camera's view. The robot then picks the object by that part, sets it down
+turned where it stood and lets go; the grasp it then executes is planned on what it sees after the turn, not on the
+prediction.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from affordkb.geometry.bodies import body, min_distance
+from affordkb.geometry.sight import share_in_sight
 from affordkb.grasp.candidate import GraspCandidate
 from affordkb.grasp.collision import CollisionChecker
 from affordkb.grasp.plan import GraspPlan
@@ -96,11 +98,22 @@ def plan_turn(pipe, task: str, obj: str, method: str = "full") -> Turn | None:
         checker = CollisionChecker.from_geometries({**geometries, obj: moved}, table_top, preshape=False,
                                                    self_margin=pipe.self_margin())
         predicted = pipe.planner.plan(pipe.scene, task, moved, checker, method, explain=False)
+        if not predicted.ranked:
+            continue
+        if _in_sight(pipe, moved, predicted.ranked[0].part, geometries) < param("turned_part_in_sight"):
+            continue  # the grasp taken after the turn is planned on what the camera sees then, not on this prediction
         # The turn that frees the part most (the most acceptable grasps; the smaller turn of two as free): a turn
         # that frees it barely, in a prediction on perceived geometry, often frees it not at all once done.
-        if predicted.ranked and (best is None or len(predicted.ranked) > len(best.predicted.ranked)):
+        if best is None or len(predicted.ranked) > len(best.predicted.ranked):
             best = Turn(part, via, angle, predicted, explanation)
     return best
+
+
+def _in_sight(pipe, moved, part: str, geometries) -> float:
+    """The share of the turned object's ``part`` the camera would see past its other parts and its neighbours."""
+    blockers = [m.vertices for p, m in moved.all_pieces if p != part]
+    blockers += [m.vertices for n, g in geometries.items() if n != moved.name for _p, m in g.all_pieces]
+    return share_in_sight(moved.parts[part].vertices, pipe.frame.extrinsics[:3, 3], blockers)
 
 
 def execute_turn(pipe, turn: Turn, monitor: bool = True):
