@@ -6,6 +6,7 @@ import json
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
@@ -108,7 +109,7 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
         else:
             print(f"  {turn.summary()}")
             print("  why it may be turned (explain/2):")
-            print("    " + "\n    ".join(turn.explanation.splitlines()[:20]))
+            print("    " + "\n    ".join(turn.explanation.splitlines()[:40]))
 
     result = None
     if execute:
@@ -175,21 +176,30 @@ def _turn_then_plan(p, turn, task: str, obj: str, rec):
 def _pick_where_it_stands(p, plan, task: str, obj: str):
     """Pick after a turn. Resetting the scene to try the next grasp, as Pipeline.execute does, would undo the turn:
     after a failed try the hand rises, looks again and plans again from where things are (at most
-    kb/params.ttl turned_pick_attempts tries)."""
+    kb/params.ttl turned_pick_attempts tries). A grasp no arm configuration reaches moved nothing: the next ranked
+    grasp is tried at once, and that is not a try."""
     from affordkb.kb.params import param
 
     log: list[str] = []
-    for i in range(int(param("turned_pick_attempts"))):
+    tries = 0
+    while True:
         result = p.execute(plan, attempts=1)
-        log += [f"try {i + 1}: {line}" for line in result.log]
-        if result.success or i + 1 == int(param("turned_pick_attempts")):
+        log += [f"try {tries + 1}: {line}" for line in result.log]
+        if result.success:
+            break
+        if result.steps == 0 and len(plan.ranked) > 1:
+            # Nothing moved (no arm configuration reaches the grasp): the next grasp, from where things stand.
+            plan = replace(plan, ranked=plan.ranked[1:])
+            continue
+        tries += 1
+        if tries == int(param("turned_pick_attempts")):
             break
         p.retreat(p.skills)
         p.perceive()
         p.perceive(target=obj, time_s=float(p.env.sim.data.time))
         plan, _target, _checker = p.plan(task, obj, "full")
         if plan.best is None:
-            log.append(f"try {i + 2}: no acceptable grasp where {obj} stands now")
+            log.append(f"try {tries + 1}: no acceptable grasp where {obj} stands now")
             break
     result.log = log
     return result
