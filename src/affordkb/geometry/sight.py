@@ -6,27 +6,29 @@ import numpy as np
 
 from affordkb.geometry.hulls import solid_hull
 
-# Points along each line of sight tested against the bodies, and how far short of the point seen the test stops
-# (m): a point on a part's surface touches the part beside it, and the last millimetres would find it inside that.
-SIGHT_SAMPLES = 32
-SIGHT_STOP = 0.003
 
+def share_in_sight(points: np.ndarray, eye: np.ndarray, blockers: list[np.ndarray], margin: float) -> float:
+    """Of ``points`` (N x 3), the share seen from ``eye``: those whose segment to the eye, from ``margin`` (m) off
+    the point, enters none of the convex hulls of the vertex sets ``blockers``. The margin is for a point on a
+    part's surface touching the part beside it. 1.0 when there are no points to see (nothing hides nothing).
 
-def share_in_sight(points: np.ndarray, eye: np.ndarray, blockers: list[np.ndarray]) -> float:
-    """Of ``points`` (N x 3), the share seen from ``eye``: those whose segment to the eye enters none of the convex
-    hulls of the vertex sets ``blockers``. 1.0 when there are no points to see (nothing hides nothing)."""
+    Each segment is clipped exactly against each hull's faces (Cyrus-Beck): a wall thinner than any sampling step
+    along the line still hides what is behind it."""
     pts = np.asarray(points, dtype=float)
     if len(pts) == 0:
         return 1.0
     eye = np.asarray(eye, dtype=float)
-    ray = eye - pts
-    length = np.linalg.norm(ray, axis=1, keepdims=True)
-    t = np.linspace(SIGHT_STOP, 1.0, SIGHT_SAMPLES)[None, :, None] * np.ones((len(pts), 1, 1))
-    t = SIGHT_STOP / length[:, None] + t * (1.0 - SIGHT_STOP / length[:, None])  # from SIGHT_STOP off the point
-    along = pts[:, None, :] + t * ray[:, None, :]  # N x S x 3, from the point to the eye
+    ray = eye - pts  # P(t) = pts + t ray, t in [t0, 1]
+    t0 = np.minimum(margin / np.linalg.norm(ray, axis=1), 1.0)
     hidden = np.zeros(len(pts), dtype=bool)
     for verts in blockers:
-        eq = solid_hull(verts)[1].equations  # a x + b <= 0 inside
-        inside = (along @ eq[:, :3].T + eq[:, 3] < -1e-9).all(axis=2)
-        hidden |= inside.any(axis=1)
+        eq = solid_hull(verts)[1].equations  # n.x + d <= 0 inside
+        start = pts @ eq[:, :3].T + eq[:, 3]  # N x F: n.P(0) + d
+        rate = ray @ eq[:, :3].T  # N x F: d/dt of it
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cross = -start / rate  # where the segment's line meets each face's plane
+        enter = np.max(np.where(rate < 0, cross, -np.inf), axis=1, initial=-np.inf)
+        leave = np.min(np.where(rate > 0, cross, np.inf), axis=1, initial=np.inf)
+        parallel_out = ((rate == 0) & (start > 0)).any(axis=1)
+        hidden |= ~parallel_out & (np.maximum(enter, t0) < np.minimum(leave, 1.0) - 1e-12)
     return float(1.0 - hidden.mean())
