@@ -364,3 +364,22 @@ def test_a_body_mask_spilling_over_the_handle_leaves_the_handle_graspable(know):
     assert sample_antipodal(geom, part="handle", n=300, seed=0), "no grasp of the handle"
     hb = geom.parts["handle"].bounds  # and the body's wall is not the handle's
     assert hb[0, 1] > r - 0.002 and hb[1, 1] < r + 0.011 + 0.013 + 0.005, hb
+
+
+def test_a_handle_mask_that_is_all_the_bodys_wall_is_kept_as_it_is_not_mended_away(know):
+    """A handle seen at its root only (the rest behind the body): its mask holds the body's wall and nothing that
+    stands out of the body's circle. Mended, the handle would have no point left, and its hull none to be made of."""
+    r = 0.035
+    body = cylinder(r, 0.09)
+    frame, label = render([TABLE, FLOOR, body], NEAR)
+    true_body = label == 3
+    yb = np.full(label.shape, np.nan)
+    yb[true_body] = frame.points(true_body)[:, 1]
+    wall = true_body & (yb > r - 0.01)
+    assert wall.sum() >= 8
+    det = Detection(label="mug", mask=true_body, score=1.0, name="mug0",
+                    parts={"body": true_body & ~wall, "handle": wall})
+    support = fit_support(frame, true_body)
+    obj = perceive(frame, det, "mug0", AKB.Mug, know, {"body": AKB.Body, "handle": AKB.Handle}, support)
+    geom = perceived_geometry(obj, support, know)
+    assert set(geom.parts) == {"body", "handle"} and len(geom.parts["handle"].vertices) >= 4

@@ -291,7 +291,10 @@ def completed_parts(obj: PerceivedObject, support: SupportPlane,
             if len(inside) < MIN_POINTS:
                 break
             centre, radius = axis_circle(inside)
-        seen[body], seen[handle] = mend_handle(seen[body], seen[handle], centre, radius)
+        mended = mend_handle(seen[body], seen[handle], centre, radius)
+        if min(len(m) for m in mended) >= MIN_POINTS:  # else a handle seen at its root only: the masks as they are
+            seen[body], seen[handle] = mended
+        # The mirror axis of the round parts below is this circle's centre, fitted without the handle's points.
     # A mug's handle is an overhang: taken down to the table it becomes a slab no gripper closes on. A tool's
     # lies on the table, and a camera above sees its top and little of its sides: it is taken down, as every
     # other part is, or the fingers planned around its seen top would close below it, in the table.

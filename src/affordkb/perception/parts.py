@@ -10,8 +10,8 @@ which split to look for.
   (tools lying down)             cross-section (height off the support times width) into a thick and a
                                  thin side: a blade or a tip is the thin side, a head the thick one.
   Body alone                     every point.
-With part masks from the detector, a round body's mask that spills over the handle's root is mended by the
-same circle (:func:`mend_handle`). The thresholds are data in kb/params.ttl.
+With part masks from the detector, a round body's mask that spills over the handle's root is mended by a circle
+of the body, fitted by perception.completion (:func:`mend_handle`). The thresholds are data in kb/params.ttl.
 """
 
 from __future__ import annotations
