@@ -45,6 +45,15 @@ def test_a_detection_far_from_every_object_of_its_category_is_none_of_them(env):
         assert identify(env, [("mug0", "Mug", np.array([0.25, 0.0, 0.85]))]) == {}  # 21 cm from mug1
 
 
+def test_a_false_detection_far_away_does_not_take_a_real_objects_pair(env):
+    """Nearest first would pair the far detection with nothing; the least sum of distances alone would give the
+    mug seen 8 cm off mug1 to mug0 (0.41 m away), so that the false one 0.3 m off mug1 could have mug1."""
+    ghost = at(env, "mug1") + (0.0, 0.3, 0.0)
+    seen = [("mug0", "Mug", at(env, "mug1", 0.08)), ("mug7", "Mug", ghost)]
+    with outside("the judge"):
+        assert identify(env, seen) == {"mug0": "mug1"}
+
+
 def test_identifying_is_an_oracle_read_in_a_perceived_run(env):
     env.perceived_run = True
     try:

@@ -31,7 +31,11 @@ def identify(env, seen: Iterable[tuple[str, str, np.ndarray]]) -> dict[str, str]
             continue
         where = np.array([env.object_pose(n)[0][:2] for n in sims])
         cost = np.linalg.norm(np.array([p[:2] for _n, p in mine])[:, None, :] - where[None, :, :], axis=2)
-        for i, j in zip(*linear_sum_assignment(cost)):
-            if cost[i, j] <= env.params.measure.identity_distance:
+        limit = env.params.measure.identity_distance
+        # A pair beyond the limit costs more than any within it, so that a false detection far away is left out
+        # rather than taking a real object's pair and pushing that object onto a far one.
+        far = np.where(cost > limit, cost + limit * (1 + cost.size), cost)
+        for i, j in zip(*linear_sum_assignment(far)):
+            if cost[i, j] <= limit:
                 out[mine[i][0]] = sims[j]
     return out
