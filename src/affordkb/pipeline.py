@@ -75,6 +75,8 @@ class Pipeline(PerceivedScene):
         self._streams: dict[tuple[str, int], object] = {}  # the tracker's own cameras and detector
         self._episode = 0  # resets so far
         self._graph_episode = -1  # the episode the last scene graph was perceived in
+        self._identified_episode = -1  # the episode env.judged_names was paired in
+        self._initial_graph = None  # the first look at the scene's initial state (episode 1)
 
     def reset(self) -> None:
         """Build (or reset) the simulated scene to its fixed initial state and let it settle."""
@@ -102,6 +104,8 @@ class Pipeline(PerceivedScene):
         expect = self.expectations(held) if self.perception == "perceived" else ()
         self._graph_episode = self._episode
         graph = self.perceive_frame(frame, target=target, held=held, detector=self.detector(), expect=expect)
+        if self._initial_graph is None and self._episode == 1:
+            self._initial_graph = graph
         if self.perception == "perceived":
             self._identify(graph)
         return graph
@@ -114,19 +118,28 @@ class Pipeline(PerceivedScene):
 
         seen = [(o.name, str(o.category).split("#")[-1], np.median(o.points, axis=0)) for o in graph.objects]
         with outside("the judge: which simulated object each perceived one is"):
-            self.env.judged_names = identify(self.env, seen)
+            names = identify(self.env, seen)
+        # Within an episode a look that misses an object (held, hidden) keeps the pairing an earlier look made.
+        kept = {} if self._identified_episode != self._episode else {
+            k: v for k, v in self.env.judged_names.items() if k not in names and v not in names.values()}
+        self.env.judged_names, self._identified_episode = {**kept, **names}, self._episode
 
     def expectations(self, held: str | None = None) -> list:
         """What the robot expects to see, by name (perception.association): each object of this episode's last
-        scene graph where that graph showed it (the one held, at the hand), and each object the scene's
-        description tells of (the task's objects, not the distractors) in the region it puts it in."""
+        scene graph (before a first look in a new episode: of the first look at the initial state) where that
+        graph showed it (the one held, at the hand), and each object the scene's description tells of (the task's
+        objects, not the distractors) in the region it puts it in."""
         from affordkb.kb.params import params
         from affordkb.perception.association import Expected, point
 
         gates = params()
         out, seen = [], set()
-        if self.graph is not None and self._graph_episode == self._episode:
-            for o in self.graph.objects:
+        # A new episode starts from the scene's fixed initial state: until it is looked at, what is expected is
+        # what the first look at that state showed. Numbered afresh, the mug planned for as mug0 could be
+        # another mug after a reset, and the judge would measure that one (the demo's seeds 34 and 50).
+        last = self.graph if self.graph is not None and self._graph_episode == self._episode else self._initial_graph
+        if last is not None:
+            for o in last.objects:
                 # Where its points lay, as a detection is placed (association.centroid), not its box's centre.
                 at = self._hand_position() if o.name == held else np.median(o.points, axis=0)
                 out.append(point(o.name, o.category, at, gates["association_gate"]))
@@ -150,6 +163,7 @@ class Pipeline(PerceivedScene):
             return
         self.perception, self.poses = mode, "tracker" if mode == "perceived" else "oracle"
         self.cameras, self._detector, self.tracked = None, None, None  # made again, with or without noise
+        self._initial_graph = None  # of the other mode: the names after a reset are numbered afresh
         self._streams = {}
         if self.env is not None:
             self.env.perceived_run = mode == "perceived"
