@@ -41,8 +41,8 @@ def test_a_walled_in_mug_is_turned_by_its_body_and_its_handle_is_graspable_then(
     plan, _t, _c = p.plan(POURING, obj, "full")
     assert plan.best is None, "the layout's handle is not walled in any more: the test needs another layout"
 
-    turn = plan_turn(p, POURING, obj, "full")
-    assert turn is not None and turn.part == "body"
+    turn, why = plan_turn(p, POURING, obj, "full")
+    assert turn is not None and turn.part == "body", why
     assert turn.predicted.best is not None and turn.predicted.best.part == "handle"
     assert "turn_first" in turn.explanation
     mug = p.env.true_name(obj)

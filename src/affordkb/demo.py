@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
@@ -53,7 +53,7 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     from affordkb.kb.params import param
     from affordkb.perception.draw import draw
     from affordkb.pipeline import Pipeline
-    from affordkb.regrasp import plan_turn
+    from affordkb.regrasp import pick_in_place, plan_turn
 
     run = Path(out_dir) / f"demo-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
     run.mkdir(parents=True, exist_ok=True)
@@ -103,11 +103,11 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     if plan.best is None:
         step(5, f"no grasp of the {', '.join(show(x) for x in plan.grasp_parts) or 'part'} is acceptable where "
                 f"{obj} stands: turn it first?")
-        turn = plan_turn(p, str(ins.task.term), obj, "full")
+        turn, why = plan_turn(p, str(ins.task.term), obj, "full")
         if turn is None:
-            print("  no: the knowledge allows no turn (turn_first/3), or no turn frees the part")
+            print(f"  no: {why}")
         else:
-            print(f"  {turn.summary()}")
+            print(f"  {turn.summary()} ({why})")
             print("  why it may be turned (explain/2):")
             print("    " + "\n    ".join(turn.explanation.splitlines()[:40]))
 
@@ -115,16 +115,22 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     if execute:
         step(6, "execution: the Panda picks with the ranked grasps until one holds")
         with recording(p, video, lambda: "success" if result.success else f"failed: {result.reason}") as rec:
-            turned = 0
-            for _ in range(int(param("max_turns"))):  # turned and still walled in: turn again from where it stands
-                if turn is None:
-                    break
-                plan = _turn_then_plan(p, turn, str(ins.task.term), obj, rec)
+            task, turned, stopped = str(ins.task.term), 0, None
+            while turn is not None:
+                plan, stopped = _turn_then_plan(p, turn, task, obj, rec)
                 turned += 1
-                turn = None if plan.best is not None else plan_turn(p, str(ins.task.term), obj, "full")
+                if stopped is not None or plan.best is not None or turned == int(param("max_turns")):
+                    break
+                turn, why = plan_turn(p, task, obj, "full")  # still walled in: turn again from where it is
+                print(f"  turn again? {turn.summary() if turn else 'no'} ({why})")
             if rec is not None:
                 rec.planned(plan)
-            result = p.execute(plan) if not turned else _pick_where_it_stands(p, plan, str(ins.task.term), obj)
+            if stopped is not None:
+                result = stopped
+            elif not turned:
+                result = p.execute(plan)
+            else:
+                result = pick_in_place(p, plan, int(param("turned_pick_attempts")), replan=lambda: _look(p, task, obj))
         if rec is not None:
             print(f"  video {video}: {rec.frames} frames at {rec.fps:g} per second, {rec.p.width}x{rec.p.height}")
         for line in result.log:
@@ -154,7 +160,11 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
 
 
 def _turn_then_plan(p, turn, task: str, obj: str, rec):
-    """Turn the object (regrasp.execute_turn), look again and plan the task's grasp on what is seen now."""
+    """Turn the object (regrasp.execute_turn), look again and plan the task's grasp on what is seen now. Returns
+    (the plan, None), or (the plan before, a failed Execution) when the set-down failed or the object is not seen
+    after the turn: the demo stops there."""
+    from affordkb.execution.executive import Execution
+    from affordkb.perception.frame import NotPerceived
     from affordkb.regrasp import execute_turn
 
     if rec is not None:
@@ -162,44 +172,27 @@ def _turn_then_plan(p, turn, task: str, obj: str, rec):
     picked, down = execute_turn(p, turn)
     for line in picked.log:
         print(f"  turning: {line}")
-    if down is None or not down.ok:
-        print(f"  turning failed: {picked.reason if down is None else down.reason.value}; planning where it is")
+    if down is not None and not down.ok:
+        why = f"the turn's set-down failed: {down.reason.value}"
+        return turn.via, Execution(False, picked.attempts, None, None, why, log=[f"turning: {why}"])
+    if down is None:
+        print(f"  turning failed: {picked.reason}; planning where it is")
+        if p.skills is not None:
+            p.retreat(p.skills)
     else:
-        print(f"  set down turned by {turn.angle * 180 / 3.141592653589793:+.0f} deg; looking again")
+        print(f"  set down turned by {math.degrees(turn.angle):+.0f} deg; looking again")
+    try:
+        plan = _look(p, task, obj)
+    except NotPerceived as e:
+        return turn.via, Execution(False, picked.attempts, None, None, f"{obj} not perceived after the turn",
+                                   log=[f"looking after the turn: {e}"])
+    print("  " + plan.summary().replace("\n", "\n  "))
+    return plan, None
+
+
+def _look(p, task: str, obj: str):
+    """Look again from where things stand and plan the task's grasp of ``obj`` on what is seen."""
     p.perceive()
     p.perceive(target=obj, time_s=float(p.env.sim.data.time))
     plan, _target, _checker = p.plan(task, obj, "full")
-    print("  " + plan.summary().replace("\n", "\n  "))
     return plan
-
-
-def _pick_where_it_stands(p, plan, task: str, obj: str):
-    """Pick after a turn. Resetting the scene to try the next grasp, as Pipeline.execute does, would undo the turn:
-    after a failed try the hand rises, looks again and plans again from where things are (at most
-    kb/params.ttl turned_pick_attempts tries). A grasp no arm configuration reaches moved nothing: the next ranked
-    grasp is tried at once, and that is not a try."""
-    from affordkb.kb.params import param
-
-    log: list[str] = []
-    tries = 0
-    while True:
-        result = p.execute(plan, attempts=1)
-        log += [f"try {tries + 1}: {line}" for line in result.log]
-        if result.success:
-            break
-        if result.steps == 0 and len(plan.ranked) > 1:
-            # Nothing moved (no arm configuration reaches the grasp): the next grasp, from where things stand.
-            plan = replace(plan, ranked=plan.ranked[1:])
-            continue
-        tries += 1
-        if tries == int(param("turned_pick_attempts")):
-            break
-        p.retreat(p.skills)
-        p.perceive()
-        p.perceive(target=obj, time_s=float(p.env.sim.data.time))
-        plan, _target, _checker = p.plan(task, obj, "full")
-        if plan.best is None:
-            log.append(f"try {tries + 1}: no acceptable grasp where {obj} stands now")
-            break
-    result.log = log
-    return result
