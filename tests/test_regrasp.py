@@ -15,6 +15,9 @@ def test_the_turns_tried_are_the_smallest_first_both_ways_up_to_half_a_turn():
     assert np.degrees(turns(45.0)) == pytest.approx([45, -45, 90, -90, 135, -135, 180])
     assert np.degrees(turns(90.0)) == pytest.approx([90, -90, 180])
     assert len(set(np.round(turns(30.0), 9))) == len(turns(30.0))  # half a turn is one turn, not two
+    assert np.degrees(turns(50.0)) == pytest.approx([50, -50, 100, -100, 150, -150])  # never past half a turn
+    with pytest.raises(ValueError, match="turn_step"):
+        turns(0.0)
 
 
 def test_a_turn_keeps_the_vertical_it_is_about_and_turns_everything_else_about_it():
