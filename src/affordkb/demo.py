@@ -117,7 +117,7 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
         with recording(p, video, lambda: "success" if result.success else f"failed: {result.reason}") as rec:
             task, turned, stopped = str(ins.task.term), 0, None
             while turn is not None:
-                plan, stopped = _turn_then_plan(p, turn, task, obj, rec)
+                plan, stopped = _turn_then_plan(p, turn, task, obj, rec, first=not turned)
                 turned += 1
                 if stopped is not None or plan.best is not None or turned == int(param("max_turns")):
                     break
@@ -159,7 +159,7 @@ def run_demo(instruction: str = "pour with the mug", scene: str = "clutter", see
     return 0 if (result is None or judged) else 1
 
 
-def _turn_then_plan(p, turn, task: str, obj: str, rec):
+def _turn_then_plan(p, turn, task: str, obj: str, rec, first: bool):
     """Turn the object (regrasp.execute_turn), look again and plan the task's grasp on what is seen now. Returns
     (the plan, None), or (the plan before, a failed Execution) when the set-down failed or the object is not seen
     after the turn: the demo stops there."""
@@ -169,7 +169,7 @@ def _turn_then_plan(p, turn, task: str, obj: str, rec):
 
     if rec is not None:
         rec.planned(turn.via)
-    picked, down = execute_turn(p, turn)
+    picked, down = execute_turn(p, turn, first=first)
     for line in picked.log:
         print(f"  turning: {line}")
     if down is not None and not down.ok:

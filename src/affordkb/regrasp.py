@@ -2,11 +2,11 @@
 
 When the planner accepts no grasp of the part a task needs where the object stands (a mug's handle walled in by
 its neighbours), rules/regrasp.pl's turn_first/3 says whether the object may be picked by another part first, and
-by which. Of the turns (the multiples of kb/params.ttl turn_step) that keep the object turn_clearance from its
-neighbours, the one taken is that for which the same planner, on the object's perceived geometry turned about the
-vertical through that pick's grasp, accepts the most grasps of the part the task needs, among the turns that leave
-turned_part_in_sight of that part in the camera's view. The robot then picks the object by that part, sets it down
-turned where it stood and lets go; the grasp it then executes is planned on what it sees after the turn, not on the
+by which. Of the turns (the multiples of kb/params.ttl turn_step, about the middle of that part or about the first
+grasp of it) that keep the object turn_clearance from its neighbours, the one taken is that for which the same
+planner, on the object's perceived geometry turned, accepts the most grasps of the part the task needs, among those
+that leave turned_part_in_sight of that part in the camera's view. The robot then picks the object by that part,
+sets it down turned and lets go; the grasp it then executes is planned on what it sees after the turn, not on the
 prediction.
 """
 
@@ -38,7 +38,7 @@ class Turn:
     part: str  # the part it is turned by, as the planner names parts ("body")
     via: GraspPlan  # the plan of the pick that turns it (akb:PickAndPlaceTask)
     angle: float  # rad about the vertical through ``pivot``, counter-clockwise seen from above
-    pivot: np.ndarray  # (x, y): the middle of the footprint of the part it is held by (a mug's body: its axis)
+    pivot: np.ndarray  # (x, y) on the table turned about: the middle of the part held or the first grasp's place
     predicted: GraspPlan  # the task's plan on the object as it would stand turned
     explanation: str  # why the object may be turned by that part (explain/2 of turn_first/3)
 
@@ -90,14 +90,16 @@ def plan_turn(pipe, task: str, obj: str, method: str = "full") -> tuple[Turn | N
         return None, f"no grasp of the {part} to turn it by is acceptable"
     geometries, table_top = pipe.scene_geometry()
     here = geometries[obj]
-    # Turned about the middle of the part it is held by, whichever grasp of that part holds it: a mug turns about
-    # its own axis and keeps its footprint, and only its handle sweeps.
+    # Turned about the middle of the part it is held by (a mug about its own axis: it keeps its footprint, and only
+    # its handle sweeps), or about the vertical through the first grasp of it (the object then moves aside too,
+    # which frees a handle a turn in place does not). A pivot is a point of the table: the object, rigid in the
+    # hand, ends where the prediction put it whichever grasp holds it.
     lo, hi = here.parts[part].bounds
-    pivot = (lo[:2] + hi[:2]) / 2
+    pivots = [(lo[:2] + hi[:2]) / 2, via.ranked[0].pose[:2, 3].copy()]
     neighbours = [body(n, [m.vertices for _p, m in g.all_pieces]) for n, g in geometries.items() if n != obj]
     best, ruled_out = None, {"near a neighbour": 0, "no acceptable grasp": 0, "the part out of sight": 0}
     angles = turns(param("turn_step"))
-    for angle in angles:
+    for pivot, angle in ((pivot, angle) for pivot in pivots for angle in angles):
         moved = here.moved(turned_about(pivot, angle))
         mine = body(obj, [m.vertices for _p, m in moved.all_pieces])
         if any(min_distance(mine, n) < param("turn_clearance") for n in neighbours):
@@ -118,7 +120,8 @@ def plan_turn(pipe, task: str, obj: str, method: str = "full") -> tuple[Turn | N
         if best is None or len(predicted.ranked) > len(best.predicted.ranked):
             best = Turn(part, via, angle, pivot, predicted, explanation)
     why = ", ".join(f"{n} {what}" for what, n in ruled_out.items() if n)
-    return best, f"of {len(angles)} turns by {param('turn_step'):g} deg steps: {why or 'none ruled out'}"
+    return best, (f"of {len(angles)} turns by {param('turn_step'):g} deg steps about {len(pivots)} pivots: "
+                  f"{why or 'none ruled out'}")
 
 
 def _in_sight(pipe, moved, part: str, geometries) -> float:
@@ -129,14 +132,17 @@ def _in_sight(pipe, moved, part: str, geometries) -> float:
                           param("line_of_sight_margin"))
 
 
-def execute_turn(pipe, turn: Turn, monitor: bool = True):
+def execute_turn(pipe, turn: Turn, first: bool = True, monitor: bool = True):
     """Pick the object by the turn's grasps, carry it back over where it stood turned by the turn's angle about its
     pivot, set it down there, let go and rise to the safe height. Returns (the pick's Execution, the set-down's
-    Outcome or None when the pick failed)."""
+    Outcome or None when the pick failed).
+
+    The first turn picks as Pipeline.execute does, resetting the scene before each next grasp; a later one picks
+    where things stand (pick_in_place), since a reset would undo the turn before it."""
     from affordkb.sim.skills import Pose, flipped
 
-    # Picked where it stands (pick_in_place): a reset before a next attempt would undo an earlier turn.
-    picked = pick_in_place(pipe, turn.via, tries=1, monitor=monitor)
+    picked = (pipe.execute(turn.via, monitor=monitor) if first
+              else pick_in_place(pipe, turn.via, tries=1, monitor=monitor))
     if not picked.success:
         return picked, None
     # The hand took the grasp as planned or turned 180 degrees about its approach (Skills.nearest), and the object
