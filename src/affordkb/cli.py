@@ -617,7 +617,9 @@ def build_parser() -> argparse.ArgumentParser:
         sp.set_defaults(func=func)
         return sp
 
-    sp = add("demo", "the main job: perceive a cluttered scene, plan \"pour with the mug\" and let the Panda pick",
+    sp = add("demo", "the main job: perceive a cluttered scene, plan \"pour with the mug\" and let the Panda pick; "
+             "when no grasp reaches the part the task needs, it turns the object first if turn_first/3 allows "
+             "(--seed 17 does)",
              cmd_demo, 'affordkb demo --instruction "cut with the knife" --scene kitchen')
     sp.add_argument("--instruction", default="pour with the mug", help='what to do (default "pour with the mug")')
     sp.add_argument("--scene", default="clutter", help="built-in scene (default clutter)")
