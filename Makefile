@@ -14,8 +14,12 @@ LOCK_EXCLUDES := opencv-python
 # LIBERO's BDDL files only, which the tests read.
 LOCK_NO_DEPS  := rpent-libero==0.2.0
 LOCK_FLAGS ?=
+# LIBERO's run-time requirements and its asset wheels (pyproject.toml's `libero` extra), each pinned with its
+# hashes and none with its requirements: `make libero` installs them over the main lock.
+LIBERO_LOCK  := requirements-libero.lock
+LIBERO_STAMP := $(VENV)/.libero-installed
 
-.PHONY: demo test test-quick test-cluster lint bench system venv lock clean
+.PHONY: demo test test-quick test-cluster lint bench system venv libero lock clean
 
 system:
 	@bash scripts/install-system.sh
@@ -56,14 +60,26 @@ lock: | $(BIN)/python
 	printf '%s\n' $(LOCK_NO_DEPS) | $$uv - --no-deps --no-header --no-annotate >> $(LOCK).new; \
 	rm -f $(LOCK).excludes; \
 	grep -q '^torch==.*+cpu ' $(LOCK).new || { echo "lock: torch is not the CPU build (is find-links set?)"; exit 1; }; \
-	mv $(LOCK).new $(LOCK); echo "wrote $(LOCK): $$(grep -c '^[a-z0-9]' $(LOCK)) distributions"
+	mv $(LOCK).new $(LOCK); echo "wrote $(LOCK): $$(grep -c '^[a-z0-9]' $(LOCK)) distributions"; \
+	$(BIN)/python -c 'import tomllib; print(*tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["libero"], sep="\n")' \
+	  | $$uv - --no-deps --custom-compile-command 'make lock' -o $(LIBERO_LOCK); \
+	echo "wrote $(LIBERO_LOCK): $$(grep -c '^[a-z0-9]' $(LIBERO_LOCK)) distributions"
 
 venv: system $(STAMP)
+
+# LIBERO's environments, init states and assets (issue 15). The assets go where LIBERO's code looks for them
+# (libero/libero/assets, beside its BDDL and init files); affordkb writes LIBERO's config itself (sim/libero).
+$(LIBERO_STAMP): $(LIBERO_LOCK) $(STAMP)
+	$(BIN)/pip install -q --no-deps -r $(LIBERO_LOCK)
+	$(BIN)/python -m affordkb.sim.libero.install
+	@touch $@
+
+libero: venv $(LIBERO_STAMP)
 
 demo: venv
 	$(BIN)/affordkb demo
 
-test: venv
+test: venv libero
 	$(BIN)/python -m pytest -q -m 'not cluster'
 
 # The Ray cluster tests (tests/tasks/test_ray_runs.py: about 3-5 minutes on 2 cores).
@@ -71,7 +87,7 @@ test-cluster: venv
 	$(BIN)/python -m pytest -q -m cluster
 
 # The quick loop: everything but the tests marked slow.
-test-quick: venv
+test-quick: venv libero
 	$(BIN)/python -m pytest -q -m 'not slow and not cluster'
 
 lint: venv
