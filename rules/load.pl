@@ -75,7 +75,7 @@ graph of its scene id (the file's base name).
 kb_file(File, Graph) :-
     user:affordkb_root(Root),
     member(Path-Name, ['ontology/affordkb.ttl'-ontology, 'kb/objects.ttl'-objects,
-                       'kb/tasks.ttl'-tasks, 'kb/params.ttl'-params]),
+                       'kb/tasks.ttl'-tasks, 'kb/params.ttl'-params, 'kb/libero.ttl'-libero]),
     atomic_list_concat([Root, '/', Path], File),
     atom_concat('https://w3id.org/affordkb/graph/', Name, Graph).
 

@@ -32,7 +32,8 @@ def shapes_file() -> Path:
 def kb_files() -> list[Path]:
     """Background knowledge in load order, the same list rules/load.pl loads."""
     r = root()
-    return [r / "ontology" / "affordkb.ttl", r / "kb" / "objects.ttl", r / "kb" / "tasks.ttl", r / "kb" / "params.ttl"]
+    return [r / "ontology" / "affordkb.ttl", r / "kb" / "objects.ttl", r / "kb" / "tasks.ttl", r / "kb" / "params.ttl",
+            r / "kb" / "libero.ttl"]
 
 
 def rules_loader() -> Path:
