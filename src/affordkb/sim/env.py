@@ -16,6 +16,7 @@ from robosuite.utils.binding_utils import MjRenderContextOffscreen
 from affordkb.sim.mjcf import PartObject
 from affordkb.sim.oracle import oracle_read, outside
 from affordkb.sim.params import SimParams, default_params
+from affordkb.sim.poses import RootBodyPoses
 from affordkb.sim.scene import SceneLayout
 
 DEFAULT_CAMERAS = ("agentview", "frontview", "birdview")
@@ -100,7 +101,7 @@ class GeomLabel:
     part: str
 
 
-class AffordEnv(ManipulationEnv):
+class AffordEnv(RootBodyPoses, ManipulationEnv):
     """A single Panda facing a table, with part-annotated objects and fixtures from a layout.
 
     Args:
@@ -256,20 +257,6 @@ class AffordEnv(ManipulationEnv):
         """The simulator's name of the object the robot calls ``name`` (the judge's reading, sim.identity): what
         the judge measures of an object the robot names, it measures on this one."""
         return self.judged_names.get(name, name)
-
-    def object_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """World position and (w, x, y, z) quaternion of an object's root body."""
-        oracle_read(self, "env.object_pose")
-        bid = self.body_ids[name]
-        return self.sim.data.body_xpos[bid].copy(), self.sim.data.body_xquat[bid].copy()
-
-    def object_pose_matrix(self, name: str) -> np.ndarray:
-        oracle_read(self, "env.object_pose_matrix")
-        bid = self.body_ids[name]
-        t = np.eye(4)
-        t[:3, :3] = self.sim.data.body_xmat[bid].reshape(3, 3)
-        t[:3, 3] = self.sim.data.body_xpos[bid]
-        return t
 
     def body_pose_matrix(self, obj: str, body: str = "main") -> np.ndarray:
         oracle_read(self, "env.body_pose_matrix")

@@ -25,8 +25,10 @@ def identify(env, seen: Iterable[tuple[str, str, np.ndarray]]) -> dict[str, str]
     for name, cat, at in seen:
         by_cat.setdefault(cat, []).append((name, np.asarray(at, dtype=float)))
     out: dict[str, str] = {}
+    categories = env.object_categories() if hasattr(env, "object_categories") else {
+        n: o.model.category for n, o in env.objects.items()}
     for cat, mine in by_cat.items():
-        sims = [n for n, o in env.objects.items() if o.model.category == cat]
+        sims = [n for n, c in categories.items() if c == cat]
         if not sims:
             continue
         where = np.array([env.object_pose(n)[0][:2] for n in sims])

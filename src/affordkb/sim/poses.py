@@ -11,6 +11,29 @@ import numpy as np
 from affordkb.geometry.object_geometry import ObjectGeometry
 
 
+class RootBodyPoses:
+    """``object_pose`` and ``object_pose_matrix`` of an environment whose ``body_ids`` name each object's root body:
+    the simulator's state, read through the guard (:func:`affordkb.sim.oracle.oracle_read`)."""
+
+    def object_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position and (w, x, y, z) quaternion of an object's root body."""
+        from affordkb.sim.oracle import oracle_read
+
+        oracle_read(self, "env.object_pose")
+        bid = self.body_ids[name]
+        return self.sim.data.body_xpos[bid].copy(), self.sim.data.body_xquat[bid].copy()
+
+    def object_pose_matrix(self, name: str) -> np.ndarray:
+        from affordkb.sim.oracle import oracle_read
+
+        oracle_read(self, "env.object_pose_matrix")
+        bid = self.body_ids[name]
+        t = np.eye(4)
+        t[:3, :3] = self.sim.data.body_xmat[bid].reshape(3, 3)
+        t[:3, 3] = self.sim.data.body_xpos[bid]
+        return t
+
+
 def object_geometry(env, name: str) -> ObjectGeometry:
     """Object ``name`` of an :class:`~affordkb.sim.env.AffordEnv` where it is now (moving bodies included)."""
     model = env.layout.model(name)

@@ -78,12 +78,15 @@ class SimDetector:
         anonymous: Report what a detector knows, a label and masks, not which instance it is (the frame's
             names); the robot then tells its objects apart itself (perception.association). A perceived run's
             detector is anonymous; the oracle's names its detections.
+        labels: The label of an instance by its name, where it is not the name's words (LIBERO's
+            ``akita_black_bowl_1`` is a "bowl"); other names give their words (:func:`label_of`).
     """
 
     name = "sim"
 
     def __init__(self, min_pixels: int = 20, noise: SegmentationNoise | None = None, seed: int | None = None,
-                 anonymous: bool = False) -> None:
+                 anonymous: bool = False, labels: dict[str, str] | None = None) -> None:
+        self.labels = dict(labels or {})
         self.min_pixels = min_pixels
         self.noise = noise
         self.rng = np.random.default_rng(seed)
@@ -108,7 +111,8 @@ class SimDetector:
                         pm = frame.part_ids == pid
                         if pm.sum() >= self.min_pixels // 4 + 1:
                             parts[part] = pm
-            det = Detection(label=label_of(name), mask=mask, score=1.0, name=None if self.anonymous else name,
+            det = Detection(label=self.labels.get(name) or label_of(name), mask=mask, score=1.0,
+                            name=None if self.anonymous else name,
                             parts=parts)
             if self.noise is not None:
                 det = self.noise.perturb(det, self.rng)

@@ -1,0 +1,114 @@
+"""LIBERO's own environments (sim.libero): installed by `make libero`, its init states, its floor scenes, and
+what our cameras and knowledge base make of its objects."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from affordkb.sim.libero import categories
+from affordkb.sim.libero.install import benchmark_root, config_dir, link_assets, require
+
+MAIN_SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_10")
+
+
+def test_installed_with_assets_where_libero_looks_and_a_config_it_reads():
+    require()
+    link = link_assets()
+    assert link == benchmark_root() / "assets"
+    assert (link / "scenes" / "libero_tabletop_base_style.xml").is_file()
+    from affordkb.sim.libero.install import activate
+
+    activate()
+    text = (config_dir() / "config.yaml").read_text()
+    assert f"init_states: {benchmark_root() / 'init_files'}" in text
+
+
+def _env(slug: str):
+    from affordkb.sim.libero.env import LiberoEnv
+    from affordkb.tasks.libero import task_by_slug
+
+    task = task_by_slug(slug)
+    env = LiberoEnv(task.bddl)
+    env.reset()
+    return task, env
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("slug", ["libero_spatial:0", "libero_object:0"])  # a tabletop and a floor scene
+def test_a_trials_initial_state_is_libero_s_own(slug):
+    task, env = _env(slug)
+    try:
+        states = task.init_states()
+        assert states.shape[0] == 50  # LIBERO ships 50 fixed initial states per task
+        env.set_init_state(states[3])
+        assert np.array_equal(env.state(), states[3])
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_the_camera_sees_libero_s_objects_by_their_names_and_not_the_floor():
+    from affordkb.sim.camera import Cameras
+
+    task, env = _env("libero_object:0")
+    try:
+        env.set_init_state(task.init_states()[0])
+        frame = Cameras(env, 128, 128).render("agentview")
+        seen = {frame.object_names[i] for i in np.unique(frame.object_ids) if i}
+        assert {"alphabet_soup_1", "basket_1"} <= seen
+        assert "floor_1" not in env.object_ids  # the support: the plane the robot fits, not an object
+        assert env.labels()["alphabet_soup_1"] == "alphabet soup"
+        assert env.object_categories()["basket_1"] == "Basket"
+    finally:
+        env.close()
+
+
+def _main_suite_categories() -> set[str]:
+    from affordkb.tasks.bddl import load_bddl
+    from affordkb.tasks.libero import suite_tasks
+
+    out = set()
+    for suite in MAIN_SUITES:
+        for t in suite_tasks(suite):
+            spec = load_bddl(t.bddl)
+            out |= set(spec.objects.values()) | set(spec.fixtures.values())
+    return out
+
+
+def test_the_knowledge_base_knows_every_object_of_the_four_main_suites():
+    from rdflib import RDFS, URIRef
+
+    from affordkb.kb.namespace import AKB
+    from affordkb.kb.store import knowledge_graph
+
+    cats = _main_suite_categories()
+    assert len(cats) >= 30
+    unknown = sorted(c for c in cats if c not in categories.known())
+    assert not unknown, f"LIBERO categories kb/libero.ttl does not map: {unknown}"
+    kb = knowledge_graph()
+    for c in cats:
+        cls = URIRef(AKB[categories.known()[c]])
+        assert (cls, RDFS.subClassOf * "+", AKB.PhysicalObject) in kb or cls == AKB.PhysicalObject, c
+        assert set(kb.objects(cls, AKB.typicalPart)) or any(
+            kb.objects(sup, AKB.typicalPart) for sup in kb.transitive_objects(cls, RDFS.subClassOf)), c
+
+
+@pytest.mark.parametrize("encoder", ["lexical", "sentence"])
+def test_the_grounding_reads_each_libero_label_as_its_class(encoder):
+    from affordkb.kb.store import knowledge_graph
+    from affordkb.perception.grounding import Grounder
+
+    g = Grounder(knowledge_graph(), encoder=encoder)
+    for name in sorted(_main_suite_categories()):
+        cls, _label = categories.class_of(name)
+        best = g.best(name.replace("_", " "), "category")
+        assert best is not None and str(best.term).endswith("#" + cls), (name, best)
+
+
+def test_an_unknown_libero_object_is_a_physical_object_with_a_warning(caplog):
+    with caplog.at_level(logging.WARNING, logger="affordkb.sim.libero.categories"):
+        assert categories.class_of("porcelain_teapot_9") == ("PhysicalObject", "physical object")
+    assert "porcelain_teapot_9" in caplog.text
