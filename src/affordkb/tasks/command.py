@@ -17,6 +17,14 @@ example:
   affordkb run cut_avoid_blade_grasp use_tool_functional_grasp --trials 5 --ablate rules --out runs/ablation
   affordkb run pick_from_clutter --trials 20 --method geometry,com,full --holding-force --out runs/force
   affordkb run --report-only --out runs/table4
+  affordkb run libero_object libero_spatial:3 --trials 10 --method full --out runs/libero
+
+A LIBERO trial is LIBERO's own: its environment for the task's BDDL file, init state TRIAL of the task's
+init file (LIBERO's fixed initial states), its success check asked at every control step, and the suite's
+step limit (libero_spatial 220, libero_object 280, libero_goal 300, libero_10 520, libero_90 400; other BDDL
+files 600: src/affordkb/tasks/libero.json). The robot perceives LIBERO's agentview camera and our planner and
+skills drive LIBERO's Panda; today a trial does the goal's first On or In atom (pick, set down), perceived
+only, and ends with a stated reason on other goals.
 
 Trials append to OUT/trials.jsonl as they finish; run the same command again to resume an interrupted
 run (trials already recorded are skipped). Every method sees the same initial state for a given
@@ -46,7 +54,8 @@ def add_parser(sub) -> None:
                     help="'suite' (all 16 tasks) or task slugs, separated by spaces or commas; `affordkb run --list` "
                     "names them")
     sp.add_argument("--list", action="store_true",
-                    help="list the suite's tasks, the methods and the disturbances, then stop")
+                    help="list the suite's tasks, LIBERO's suites and tasks (when installed), the methods and the "
+                         "disturbances, then stop")
     sp.add_argument("--trials", type=int, default=20, help="trials per task and method (default 20, as the paper)")
     sp.add_argument("--method", action="append", default=[], metavar="M[,M...]",
                     help=f"methods to compare (repeatable or comma list): {', '.join(METHODS)} "
@@ -114,6 +123,7 @@ def _list(args) -> int:
     print("tasks:")
     for t in SUITE.values():
         print(f"  {t.slug:28s} {t.title}{'  (reasoning)' if t.reasoning else ''}")
+    _list_libero()
     print("methods:")
     for m in METHODS.values():
         print(f"  {m.name:28s} {m.title} (planner {m.planner}, monitor {'on' if m.monitor else 'off'})")
@@ -124,9 +134,42 @@ def _list(args) -> int:
     return 0
 
 
+def _list_libero() -> None:
+    from affordkb.sim.libero.install import LiberoMissing, require
+    from affordkb.tasks.libero import SUITES, params, suite_tasks
+
+    try:
+        require()
+    except LiberoMissing as e:
+        print(f"LIBERO: {e}")
+        return
+    for suite in SUITES:
+        tasks = suite_tasks(suite)
+        print(f"LIBERO {suite} ({len(tasks)} tasks, {params()['max_steps'][suite]} steps each):")
+        for t in tasks:
+            print(f"  {t.slug:28s} {t.name}")
+
+
+def resolve_any(names: list[str]) -> list[str]:
+    """Task slugs for names on the command line: our suite's (tasks.suite) and LIBERO's (tasks.libero)."""
+    from affordkb.tasks.libero import is_libero_name, resolve
+    from affordkb.tasks.suite import resolve_tasks
+
+    out: list[str] = []
+    for n in (n for name in names for n in name.split(",") if n):
+        for slug in ([t.slug for t in resolve(n)] if is_libero_name(n) else [t.slug for t in resolve_tasks(n)]):
+            if slug not in out:
+                out.append(slug)
+    return out
+
+
 def cmd_run(args) -> int:
+    from affordkb.sim.libero.install import LiberoMissing
+
     try:
         return _run(args)
+    except LiberoMissing as e:
+        raise LookupError(str(e)) from None
     except (ValueError, KeyError) as e:
         # The CLI prints LookupErrors as user errors (exit status 2). Not CLIError: under `python -m
         # affordkb.cli` that class is __main__'s, another than the one an import here would get.
@@ -137,7 +180,6 @@ def cmd_run(args) -> int:
 def _run(args) -> int:
     from affordkb.tasks import report, runner
     from affordkb.tasks.methods import resolve_methods
-    from affordkb.tasks.suite import resolve_tasks
 
     if args.list:
         return _list(args)
@@ -164,7 +206,7 @@ def _run(args) -> int:
             from affordkb.sim.video import require_writer
 
             require_writer()
-        tasks = [t.slug for t in resolve_tasks(args.tasks)]
+        tasks = resolve_any(args.tasks)
         methods = resolve_methods(args.method or ["geometry,full"], args.ablate)
         disturb = tuple(d.strip() for d in args.disturb.split(",") if d.strip())
         _check_disturb(disturb)
@@ -172,6 +214,7 @@ def _run(args) -> int:
         unknown = [m for m in modes if m not in ("perceived", "oracle")]
         if unknown or not modes:
             raise ValueError(f"--perception takes perceived, oracle or both (comma list), not {args.perception!r}")
+        _check_libero(tasks, methods, disturb, modes, args)
         trials = runner.plan_trials(tasks, methods, args.trials, args.seed, disturb, modes, args.holding_force)
         recorded = runner.recorded(runner.load_results(out))
         before = sum(t.key in recorded for t in trials)
@@ -222,6 +265,22 @@ def _summary_rows(rows: list[dict]) -> list[dict]:
         summaries += [overall(mine, m) for m in dict.fromkeys(r["method"] for r in mine)]
         out += [{"perception": mode, **dataclasses.asdict(x)} for x in summaries]
     return out
+
+
+def _check_libero(tasks: list[str], methods, disturb, modes, args) -> None:
+    """What LIBERO trials do not take yet, refused before anything runs."""
+    from affordkb.tasks.libero import is_libero_name
+
+    libero = [t for t in tasks if is_libero_name(t)]
+    if not libero:
+        return
+    unsupported = [what for what, given in (("--disturb", disturb), ("--holding-force", args.holding_force),
+                                            ("--perception oracle", "oracle" in modes),
+                                            ("--ablate", bool(args.ablate)),
+                                            ("--video", args.video)) if given]
+    if unsupported:
+        raise ValueError(f"LIBERO tasks ({', '.join(libero[:3])}{'...' if len(libero) > 3 else ''}) do not take "
+                         f"{', '.join(unsupported)} yet: run them perceived, with --method only")
 
 
 def _check_disturb(disturb: tuple[str, ...]) -> None:

@@ -99,9 +99,12 @@ def run_trial(trial: Trial, ctx: WorkerContext, video: str | Path | None = None)
     from affordkb.pipeline import Pipeline
     from affordkb.sim import measure
     from affordkb.tasks.goals import goal_atoms_status, goal_progress, goal_success
+    from affordkb.tasks.libero import is_libero_name, run_libero_trial
     from affordkb.tasks.scenes import layout_from_spec
     from affordkb.tasks.suite import SUITE, load_task
 
+    if is_libero_name(trial.task):
+        return run_libero_trial(trial, ctx)
     t0 = time.perf_counter()
     method = METHODS[trial.method]
     task = SUITE[trial.task]

@@ -1,0 +1,294 @@
+"""LIBERO's tasks by name (a suite, ``suite:index``, a task's name, or any BDDL file) and one trial of one.
+
+A trial is LIBERO's: its environment for the task's BDDL file, one of its fixed initial states (trial ``i`` takes
+init state ``i`` of the task's init file, as LIBERO's evaluations do), and its own success check
+(``_check_success``) as the verdict, within the suite's step limit (``libero.json``). What acts is ours: the
+robot perceives LIBERO's camera, writes the scene graph, asks the knowledge base and the planner for a grasp,
+and our skills drive LIBERO's Panda.
+
+What a trial does today: picks the goal's first object and sets it down on or in the goal's target (LIBERO's
+``On`` and ``In``), perceived. Goals that open, close or turn things (``Open``, ``Close``, ``TurnOn``...) and goals
+of several atoms after the first end the trial with a reason saying so (issue 15, part 4).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from affordkb.params_file import read_json
+from affordkb.sim.libero.env import SUPPORTS
+
+SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_10", "libero_90")
+PARAMS_FILE = Path(__file__).with_name("libero.json")
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class LiberoTask:
+    """One LIBERO task: ``slug`` names it in runs (``libero_object:3``, or the BDDL file's path)."""
+
+    slug: str
+    name: str
+    bddl: Path
+    suite: str | None = None
+    index: int | None = None
+
+    @property
+    def max_steps(self) -> int:
+        p = params()
+        return int(p["max_steps"].get(self.suite, p["default_max_steps"]))
+
+    def init_states(self) -> np.ndarray | None:
+        """LIBERO's fixed initial states of the task (rows of flattened simulator states); None for a BDDL file of
+        no suite, whose objects LIBERO's placement samplers place."""
+        if self.suite is None:
+            return None
+        return _suite(self.suite).get_task_init_states(self.index)
+
+
+@lru_cache(maxsize=1)
+def params() -> dict:
+    return {k: v for k, v in read_json(PARAMS_FILE).items() if not k.startswith("_")}
+
+
+def is_libero_name(name: str) -> bool:
+    """Whether a task name on a command line is LIBERO's (a suite, ``suite:i``, a LIBERO task name or a .bddl)."""
+    return name.startswith(SUITES) or name.endswith(".bddl") or name.upper().startswith(
+        ("KITCHEN_", "LIVING_ROOM_", "STUDY_"))
+
+
+@lru_cache(maxsize=8)
+def _suite(name: str):
+    from affordkb.sim.libero.install import activate
+
+    activate()
+    from libero.libero import benchmark
+
+    return benchmark.get_benchmark_dict()[name]()
+
+
+def suite_tasks(suite: str) -> list[LiberoTask]:
+    """The tasks of one of LIBERO's suites, in LIBERO's order."""
+    from affordkb.sim.libero.install import benchmark_root
+
+    if suite not in SUITES:
+        raise KeyError(f"no LIBERO suite {suite!r}; suites: {', '.join(SUITES)}")
+    s, root = _suite(suite), benchmark_root() / "bddl_files"
+    return [LiberoTask(f"{suite}:{i}", t.name, root / t.problem_folder / t.bddl_file, suite, i)
+            for i, t in enumerate(s.tasks)]
+
+
+def resolve(name: str) -> list[LiberoTask]:
+    """The LIBERO tasks a name means: a suite (all its tasks), ``suite:index``, a task's name (found in the suites),
+    or a path to a BDDL file, which is read first so that a malformed one fails with ``file:line`` and runs nothing.
+
+    Raises:
+        KeyError: An unknown suite, an index out of range or a task name no suite holds.
+        affordkb.tasks.bddl.BDDLError: A malformed BDDL file (its message starts with ``file:line:``).
+        affordkb.sim.libero.install.LiberoMissing: LIBERO is not installed (the message says how to).
+    """
+    if name.endswith(".bddl"):
+        from affordkb.tasks.bddl import load_bddl
+
+        path = Path(name).expanduser()
+        if not path.is_file():
+            raise KeyError(f"no BDDL file {name}")
+        spec = load_bddl(path)
+        known = {str(t.bddl.resolve()): t for s in SUITES for t in suite_tasks(s)}
+        return [known.get(str(path.resolve()), LiberoTask(str(path), spec.problem, path))]
+    suite, _, index = name.partition(":")
+    if suite in SUITES:
+        tasks = suite_tasks(suite)
+        if not index:
+            return tasks
+        if not index.isdigit() or int(index) >= len(tasks):
+            raise KeyError(f"{name}: {suite} has tasks 0 to {len(tasks) - 1}")
+        return [tasks[int(index)]]
+    for s in SUITES:
+        for t in suite_tasks(s):
+            if t.name == name:
+                return [t]
+    raise KeyError(f"no LIBERO task {name!r}: name a suite ({', '.join(SUITES)}), suite:index, a task of "
+                   "`affordkb run --list`, or a .bddl file")
+
+
+def task_by_slug(slug: str) -> LiberoTask:
+    [task] = resolve(slug)
+    return task
+
+
+# -- one trial ------------------------------------------------------------------------------------------------
+def run_libero_trial(trial, ctx) -> dict:
+    """One trial of a LIBERO task (``trial.task`` a slug of :func:`resolve`); its row, LIBERO's verdict in
+    ``success`` and ``check_ran``."""
+    from affordkb.perceived_scene import PerceivedScene
+    from affordkb.sim.libero.env import LiberoEnv
+    from affordkb.tasks.bddl import load_bddl
+    from affordkb.tasks.runner import contact_settings, provenance
+
+    if trial.perception != "perceived":
+        raise ValueError("LIBERO trials run perceived only (the oracle ablation is not built for LIBERO's scenes)")
+    t0 = time.perf_counter()
+    task = task_by_slug(trial.task)
+    spec = load_bddl(task.bddl)
+    p = params()
+    env = LiberoEnv(task.bddl)
+    lines: list[str] = []
+    scene = f"libero-{trial.trial}-{abs(hash(trial.task)) % 10**8}"
+    try:
+        env.reset()
+        states = task.init_states()
+        if states is not None:
+            env.set_init_state(states[trial.trial % len(states)])
+            lines.append(f"init state {trial.trial % len(states)} of {len(states)} (LIBERO's init file)")
+        env.settle(p["wait_steps"])
+        env.perceived_run = True
+        base = env.sim.data.body_xpos[env.sim.model.body_name2id(env.robots[0].robot_model.root_body)].copy()
+        scene_kb = PerceivedScene(scene, engine=ctx.engine, store=ctx.store, builder=_rebased(ctx.builder, base))
+        budget = Budget(env, task.max_steps)
+        from affordkb.tasks.methods import METHODS
+
+        planner = METHODS[trial.method].planner  # the method's grasp choice; LIBERO trials run no monitor yet
+        picked, placed, reason = _pick_and_place(env, scene_kb, spec, budget, planner, trial.seed, lines, p)
+        env.perceived_run = False
+        success = budget.succeeded_at is not None or env.check_success()
+    finally:
+        env.close()
+        if ctx.store.has_scene(scene):
+            ctx.store.drop(scene)
+    return {
+        "task": trial.task, "method": trial.method, "trial": trial.trial, "seed": trial.seed,
+        "disturb": list(trial.disturb), "perception": trial.perception, "measure_holding": trial.measure_holding,
+        "contact": contact_settings(), **provenance(), "libero": True, "suite": task.suite,
+        "language": env.language, "check_ran": True, "success": success, "pick": picked, "place": placed,
+        "collision": False, "stable": picked, "grip_force": None, "replans": 0,
+        "reason": "ok" if success else (reason or "LIBERO's check: goal not met"),
+        "steps": budget.used, "max_steps": task.max_steps, "succeeded_at": budget.succeeded_at, "log": lines,
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
+
+
+class Budget:
+    """Counts the control steps of a trial against the suite's limit and asks LIBERO's check after each, as LIBERO's
+    evaluations do (an episode is won at the first step the goal holds); the skills' callback stops there."""
+
+    def __init__(self, env, limit: int) -> None:
+        self.env, self.limit, self.used = env, limit, 0
+        self.succeeded_at: int | None = None
+
+    def __call__(self, skills, skill: str) -> bool:
+        self.used += 1
+        if self.succeeded_at is None and self.env.check_success():
+            self.succeeded_at = self.used
+        return self.used >= self.limit or self.succeeded_at is not None
+
+    @property
+    def spent(self) -> bool:
+        return self.used >= self.limit
+
+
+def _rebased(builder, robot_base):
+    """The worker's scene-graph builder (its language model loaded once) for a robot standing at ``robot_base``:
+    LIBERO's Panda stands elsewhere than ours, and the relations "in front of the robot" are measured from it."""
+    import copy
+
+    b = copy.copy(builder)
+    b.robot_base = np.asarray(robot_base, dtype=float)
+    return b
+
+
+def _goal(spec) -> tuple[str, str, str] | str:
+    """(predicate, object, target object) of the goal's first atom, or why that goal is not built yet."""
+    atoms = spec.goal_atoms
+    if not atoms:
+        return "the goal names nothing to do"
+    first = atoms[0]
+    if first.predicate not in ("on", "in") or len(first.args) != 2:
+        return f"goal {first} is not built for LIBERO yet: only On and In (issue 15, part 4)"
+    obj, where = first.args
+    host = spec.regions[where].target if where in spec.regions else where
+    if spec.type_of(host) in SUPPORTS:
+        return f"goal {first}: setting down on a region of the {spec.type_of(host)} is not built for LIBERO yet"
+    return first.predicate, obj, host
+
+
+def _perceived(graph, env, name: str) -> str:
+    """The perceived object that is the goal's ``name``, known by its category: LookupError when none or several
+    are seen (which of two bowls the instruction means needs its spatial words, not read yet)."""
+    from affordkb.sim.libero.categories import class_of
+
+    cls, label = class_of(env.category_of(name))
+    seen = [o.name for o in graph.objects if str(o.category).split("#")[-1] == cls]
+    if len(seen) != 1:
+        raise LookupError(f"{len(seen)} perceived {label}s for {name}" + (
+            ": which one the goal means needs the instruction's spatial words (not built)" if seen else ""))
+    return seen[0]
+
+
+def _pick_and_place(env, scene_kb, spec, budget, method: str, seed: int, lines: list[str], p: dict):
+    """Perceive, plan and pick the goal's object, set it down on or in its target; (picked, placed, reason)."""
+    from affordkb.kb.params import param
+    from affordkb.perception.detectors.sim import SimDetector
+    from affordkb.perception.sources import frame_from_sim
+    from affordkb.sim.camera import Cameras
+    from affordkb.sim.gripper import force_limited_grip, set_grip_force
+    from affordkb.sim.identity import identify
+    from affordkb.sim.oracle import outside
+    from affordkb.sim.skills import Pose, Reason, Skills, hold_action
+
+    goal = _goal(spec)
+    if isinstance(goal, str):
+        return False, False, goal
+    _pred, obj_name, host_name = goal
+    cams = Cameras(env, p["image_size"], p["image_size"])
+    detector = SimDetector(anonymous=True, labels=env.labels(), seed=seed)
+    graph = scene_kb.perceive_frame(frame_from_sim(cams.render(p["camera"])), detector=detector)
+    lines.append("perceived: " + ", ".join(f"{o.name} ({str(o.category).split('#')[-1]})" for o in graph.objects))
+    try:
+        obj, host = _perceived(graph, env, obj_name), _perceived(graph, env, host_name)
+    except LookupError as e:
+        return False, False, str(e)
+    with outside("the judge: which LIBERO object each perceived one is"):
+        env.judged_names = identify(env, [(o.name, str(o.category).split("#")[-1], np.median(o.points, axis=0))
+                                          for o in graph.objects])
+    plan, target, _checker = scene_kb.plan(spec.task, obj, method)
+    lines.append(f"plan for {obj}: {len(plan.ranked)} acceptable of {plan.candidates} candidates")
+    if not plan.ranked:
+        return False, False, "no acceptable grasp"
+    real = env.true_name(obj)
+    skills = Skills(env, callback=budget, feel=True)
+    with force_limited_grip(env, param("grip_force")):
+        for c in plan.ranked[:3]:
+            set_grip_force(env, scene_kb.grip_force(obj, c))
+            out = skills.pick(real, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()))
+            lines.append(f"pick with grasp {c.id} on the {c.part}: {out.reason.value} ({out.steps} steps)")
+            if out.ok or out.steps > 0 or budget.spent:
+                break  # a grasp that moved the arm has moved the scene too: the plan no longer holds
+        if not out.ok:
+            return False, False, "step limit reached" if budget.spent else f"pick failed: {out.reason.value}"
+        # Where the object's bottom hangs below the hand, from the perceived points and the grasp made.
+        hang = float(c.pose[2, 3]) - min(float(m.vertices[:, 2].min()) for m in target.parts.values())
+        # Over the middle of the host as completed (the camera sees its near side only), above its top.
+        host_pts = np.vstack([m.vertices for m in scene_kb.scene_geometry()[0][host].parts.values()])
+        lo, hi = host_pts.min(axis=0), host_pts.max(axis=0)
+        over = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] + p["place_above_m"] + hang])
+        out = skills.place(Pose(over, skills.current_pose().rot), real)
+        lines.append(f"place over the {host}: {out.reason.value} ({out.steps} steps)")
+    if budget.succeeded_at is not None:
+        return True, True, None
+    if out.reason is Reason.ABORTED and budget.spent:
+        return True, False, "step limit reached"
+    if out.ok:
+        # What was let go falls and settles; LIBERO's check is asked at each step until the steps run out.
+        skills.retreat()
+        hold = hold_action(env)
+        while not budget.spent and budget.succeeded_at is None:
+            env.step(hold)
+            budget(skills, "wait")
+    return True, out.ok, None if out.ok else f"place failed: {out.reason.value}"
