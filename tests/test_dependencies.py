@@ -4,8 +4,9 @@ Imports are read with ``ast`` (those inside functions count as much as those at 
 mapped to the distributions that provide it through ``importlib.metadata``; the standard library is
 ``sys.stdlib_module_names``. Modules under src/ must be covered by the core dependencies or an extra;
 tests/ and bench/ may use the ``dev`` extra too (any extra: the suite runs with all of them). The lock
-(requirements.lock, written by ``make lock``) must pin every distribution pyproject.toml names, at a version
-its specifier admits, and keep the environment to one cv2 (opencv-python-headless) and torch's CPU build.
+(requirements.lock and requirements-libero.lock, written by ``make lock``) must pin every distribution
+pyproject.toml names, at a version its specifier admits, and keep the environment to one cv2
+(opencv-python-headless) and torch's CPU build.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ packaging_requirements = pytest.importorskip("packaging.requirements")
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "affordkb"
 LOCK = ROOT / "requirements.lock"
+LIBERO_LOCK = ROOT / "requirements-libero.lock"  # the libero extra's pins, installed by `make libero`
 PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^\s\\;]+)", re.M)
 
 
@@ -128,7 +130,8 @@ def test_tests_and_bench_imports_are_declared():
 @lru_cache(maxsize=1)
 def lock_pins() -> dict[str, str]:
     assert LOCK.is_file(), "requirements.lock is missing: `make lock` writes it"
-    return {norm(name): version for name, version in PIN.findall(LOCK.read_text())}
+    assert LIBERO_LOCK.is_file(), "requirements-libero.lock is missing: `make lock` writes it"
+    return {norm(name): version for lock in (LOCK, LIBERO_LOCK) for name, version in PIN.findall(lock.read_text())}
 
 
 def test_lock_pins_every_declared_distribution():
