@@ -63,6 +63,12 @@ class LiberoEnv(RootBodyPoses):
         self._lookups()
 
     # -- what our skills and cameras read -----------------------------------------------------------------
+    def __getattr__(self, name: str):
+        # The rest of robosuite's environment (its clock, timesteps, renderer flags) is LIBERO's environment's.
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
     @property
     def sim(self):
         return self.inner.sim
@@ -74,6 +80,14 @@ class LiberoEnv(RootBodyPoses):
     @property
     def control_freq(self) -> float:
         return self.inner.control_freq
+
+    @property
+    def cur_time(self) -> float:
+        return self.inner.cur_time
+
+    @cur_time.setter
+    def cur_time(self, t: float) -> None:  # the IK's joint moves (sim.arm) advance LIBERO's clock, not a copy
+        self.inner.cur_time = t
 
     @property
     def control_timestep(self) -> float:
