@@ -62,6 +62,7 @@ graph of its scene id (the file's base name).
                 drop_plan/1
               ]).
 :- use_module(regrasp, [turn_first/3]).
+:- use_module(reference, [referent/3, position/4]).
 :- use_module(explain, [explain/2]).
 
 :- prolog_load_context(directory, Dir),

@@ -75,6 +75,8 @@ entry_point(akb_grasp:grasp_part/3).
 entry_point(akb_grasp:forbidden_part/3).
 entry_point(akb_grasp:suits_task/2).
 entry_point(akb_regrasp:turn_first/3).
+entry_point(akb_reference:referent/3).
+entry_point(akb_reference:position/4).
 entry_point(akb_choice:method/2).
 entry_point(akb_choice:candidate/6).
 entry_point(akb_choice:approach/3).
