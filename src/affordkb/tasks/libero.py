@@ -203,66 +203,140 @@ def _rebased(builder, robot_base):
     return b
 
 
-def _goal(spec) -> tuple[str, str, str] | str:
-    """(predicate, object, target object) of the goal's first atom, or why that goal is not built yet."""
+def _goals(spec) -> list[tuple[str, str, str]] | str:
+    """(predicate, object, target object) of each atom of the goal, in order, or why the goal is not built yet."""
     atoms = spec.goal_atoms
     if not atoms:
         return "the goal names nothing to do"
-    first = atoms[0]
-    if first.predicate not in ("on", "in") or len(first.args) != 2:
-        return f"goal {first} is not built for LIBERO yet: only On and In (issue 15, part 4)"
-    obj, where = first.args
-    host = spec.regions[where].target if where in spec.regions else where
-    if spec.type_of(host) in SUPPORTS:
-        return f"goal {first}: setting down on a region of the {spec.type_of(host)} is not built for LIBERO yet"
-    return first.predicate, obj, host
+    out = []
+    for atom in atoms:
+        if atom.predicate not in ("on", "in") or len(atom.args) != 2:
+            return f"goal {atom} is not built for LIBERO yet: only On and In (issue 15, part 4)"
+        obj, where = atom.args
+        host = spec.regions[where].target if where in spec.regions else where
+        if spec.type_of(host) in SUPPORTS:
+            return f"goal {atom}: setting down on a region of the {spec.type_of(host)} is not built for LIBERO yet"
+        if atom.predicate == "in" and where != host and _openable(spec.type_of(host)):
+            return (f"goal {atom}: putting it in the {spec.type_of(host)}'s {where[len(host) + 1:]} needs it opened "
+                    "first, not built for LIBERO yet (issue 15, part 4)")
+        out.append((atom.predicate, obj, host))
+    return out
 
 
-def _perceived(graph, env, name: str) -> str:
-    """The perceived object that is the goal's ``name``, known by its category: LookupError when none or several
-    are seen (which of two bowls the instruction means needs its spatial words, not read yet)."""
+def _openable(libero_category: str) -> bool:
+    """Whether the knowledge base says objects of this LIBERO category open (a cabinet's drawers, a microwave)."""
+    from affordkb.kb.knowledge import CategoryKnowledge
+    from affordkb.kb.namespace import AKB
+    from affordkb.kb.store import knowledge_graph
+    from affordkb.sim.libero.categories import class_of
+
+    return AKB.Openable in CategoryKnowledge(knowledge_graph()).object_affordances(AKB[class_of(libero_category)[0]])
+
+
+def _perceived(graph, env, name: str, scene_kb=None, instruction: str = "") -> str:
+    """The perceived object that is the goal's ``name``, known by its category; where several of it are seen, the one
+    the instruction's words after its noun describe ("the bowl between the plate and the ramekin"), decided by
+    rules/reference.pl's referent/3 over the scene graph. LookupError when none is seen, or the words do not tell
+    which (the message says why)."""
     from affordkb.sim.libero.categories import class_of
 
     cls, label = class_of(env.category_of(name))
     seen = [o.name for o in graph.objects if str(o.category).split("#")[-1] == cls]
-    if len(seen) != 1:
-        raise LookupError(f"{len(seen)} perceived {label}s for {name}" + (
-            ": which one the goal means needs the instruction's spatial words (not built)" if seen else ""))
-    return seen[0]
+    if len(seen) == 1:
+        return seen[0]
+    if not seen:
+        raise LookupError(f"no perceived {label} for {name}")
+    if scene_kb is None:
+        raise LookupError(f"{len(seen)} perceived {label}s for {name}")
+    return _referent(graph, scene_kb, cls, label, env.category_of(name).replace("_", " "), instruction, len(seen))
+
+
+def _referent(graph, scene_kb, cls: str, label: str, noun: str, instruction: str, n: int) -> str:
+    from affordkb.kb.goals import Term, Var, goal
+    from affordkb.kb.namespace import AKB
+    from affordkb.perception.reference import phrase_after, where
+
+    phrase = phrase_after(instruction, noun) or phrase_after(instruction, label)
+    place = where(phrase)
+    if place is None:
+        raise LookupError(f"{n} perceived {label}s, and the instruction's words after the {label} "
+                          f"({phrase!r}) say no place that tells which")
+    landmarks = []
+    for words in place.landmarks:
+        match = scene_kb.builder.grounder.best(words, "category")
+        mine = [o.name for o in graph.objects if match is not None and o.category == match.term]
+        if len(mine) != 1:
+            known = match.term.split("#")[-1] if match else "no category"
+            raise LookupError(f"{n} perceived {label}s {place.relation.replace('_', ' ')} the {words}: "
+                              f"{len(mine)} perceived {words} ({known})")
+        landmarks.append(mine[0])
+    where_term = Term(place.relation, tuple(landmarks)) if landmarks else place.relation
+    rows = scene_kb.engine.query(goal("referent", str(AKB[cls]), where_term, Var("O")), scene=scene_kb.scene,
+                                 limit=1).rows
+    if not rows:
+        raise LookupError(f"no perceived {label} is {place.relation.replace('_', ' ')} "
+                          f"{' and '.join(place.landmarks) or 'the table centre'}")
+    return str(rows[0]["O"]).split("#")[-1]
 
 
 def _pick_and_place(env, scene_kb, spec, budget, method: str, seed: int, lines: list[str], p: dict):
-    """Perceive, plan and pick the goal's object, set it down on or in its target; (picked, placed, reason)."""
-    from affordkb.kb.params import param
+    """For each atom of the goal: perceive, plan and pick its object, set it down on or in its target. Then wait,
+    asking LIBERO's check at each step, until the steps run out; (picked, placed, reason)."""
     from affordkb.perception.detectors.sim import SimDetector
-    from affordkb.perception.sources import frame_from_sim
     from affordkb.sim.camera import Cameras
+    from affordkb.sim.skills import Skills, hold_action
+
+    goals = _goals(spec)
+    if isinstance(goals, str):
+        return False, False, goals
+    cams = Cameras(env, p["image_size"], p["image_size"])
+    detector = SimDetector(anonymous=True, labels=env.labels(), seed=seed)
+    skills = Skills(env, callback=budget, feel=True)
+    picked = placed = True
+    for _pred, obj_name, host_name in goals:
+        if budget.succeeded_at is not None:
+            break
+        picked_one, placed_one, reason = _one(env, scene_kb, spec, budget, method, cams, detector, skills,
+                                              obj_name, host_name, lines, p)
+        picked, placed = picked and picked_one, placed and placed_one
+        if reason is not None:
+            return picked, placed, reason
+    if budget.succeeded_at is None:
+        # What was let go falls and settles; LIBERO's check is asked at each step until the steps run out.
+        hold = hold_action(env)
+        while not budget.spent and budget.succeeded_at is None:
+            env.step(hold)
+            budget(skills, "wait")
+    return picked, placed, None
+
+
+def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, host_name, lines, p):
+    """One atom: (picked, placed, reason or None)."""
+    from affordkb.kb.params import param
+    from affordkb.perception.sources import frame_from_sim
     from affordkb.sim.gripper import force_limited_grip, set_grip_force
     from affordkb.sim.identity import identify
     from affordkb.sim.oracle import outside
-    from affordkb.sim.skills import Pose, Reason, Skills, hold_action
+    from affordkb.sim.skills import Pose, Reason
 
-    goal = _goal(spec)
-    if isinstance(goal, str):
-        return False, False, goal
-    _pred, obj_name, host_name = goal
-    cams = Cameras(env, p["image_size"], p["image_size"])
-    detector = SimDetector(anonymous=True, labels=env.labels(), seed=seed)
     graph = scene_kb.perceive_frame(frame_from_sim(cams.render(p["camera"])), detector=detector)
     lines.append("perceived: " + ", ".join(f"{o.name} ({str(o.category).split('#')[-1]})" for o in graph.objects))
+    if graph.support is not None:
+        env.support_at(graph.support.z)
     try:
-        obj, host = _perceived(graph, env, obj_name), _perceived(graph, env, host_name)
+        obj = _perceived(graph, env, obj_name, scene_kb, env.language)
+        host = _perceived(graph, env, host_name, scene_kb, env.language)
     except LookupError as e:
         return False, False, str(e)
     with outside("the judge: which LIBERO object each perceived one is"):
         env.judged_names = identify(env, [(o.name, str(o.category).split("#")[-1], np.median(o.points, axis=0))
                                           for o in graph.objects])
     plan, target, _checker = scene_kb.plan(spec.task, obj, method)
-    lines.append(f"plan for {obj}: {len(plan.ranked)} acceptable of {plan.candidates} candidates")
+    lines.append(f"plan for {obj} (the judge: {env.true_name(obj)}; the goal's: {obj_name}): {len(plan.ranked)} "
+                 f"acceptable of {plan.candidates} candidates")
     if not plan.ranked:
         return False, False, "no acceptable grasp"
     real = env.true_name(obj)
-    skills = Skills(env, callback=budget, feel=True)
     with force_limited_grip(env, param("grip_force")):
         for c in plan.ranked[:3]:
             set_grip_force(env, scene_kb.grip_force(obj, c))
@@ -271,24 +345,25 @@ def _pick_and_place(env, scene_kb, spec, budget, method: str, seed: int, lines: 
             if out.ok or out.steps > 0 or budget.spent:
                 break  # a grasp that moved the arm has moved the scene too: the plan no longer holds
         if not out.ok:
+            if budget.succeeded_at is not None:
+                return True, True, None
             return False, False, "step limit reached" if budget.spent else f"pick failed: {out.reason.value}"
-        # Where the object's bottom hangs below the hand, from the perceived points and the grasp made.
-        hang = float(c.pose[2, 3]) - min(float(m.vertices[:, 2].min()) for m in target.parts.values())
-        # Over the middle of the host as completed (the camera sees its near side only), above its top.
+        # The object as completed, held where the grasp took it: the hand keeps its turn from the grasp to the
+        # set-down, so the object's middle stays where it was from the hand, and its bottom hangs below it.
+        held = np.vstack([m.vertices for m in target.parts.values()])
+        offset = c.pose[:2, 3] - (held.min(axis=0)[:2] + held.max(axis=0)[:2]) / 2
+        hang = float(c.pose[2, 3]) - float(held[:, 2].min())
+        # The object's middle over the middle of the host as completed (the camera sees its near side), above its top.
         host_pts = np.vstack([m.vertices for m in scene_kb.scene_geometry()[0][host].parts.values()])
         lo, hi = host_pts.min(axis=0), host_pts.max(axis=0)
-        over = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] + p["place_above_m"] + hang])
+        over = np.array([*((lo[:2] + hi[:2]) / 2 + offset), hi[2] + p["place_above_m"] + hang])
         out = skills.place(Pose(over, skills.current_pose().rot), real)
         lines.append(f"place over the {host}: {out.reason.value} ({out.steps} steps)")
     if budget.succeeded_at is not None:
         return True, True, None
     if out.reason is Reason.ABORTED and budget.spent:
         return True, False, "step limit reached"
-    if out.ok:
-        # What was let go falls and settles; LIBERO's check is asked at each step until the steps run out.
-        skills.retreat()
-        hold = hold_action(env)
-        while not budget.spent and budget.succeeded_at is None:
-            env.step(hold)
-            budget(skills, "wait")
-    return True, out.ok, None if out.ok else f"place failed: {out.reason.value}"
+    if not out.ok:
+        return True, False, f"place failed: {out.reason.value}"
+    skills.retreat()
+    return True, True, None

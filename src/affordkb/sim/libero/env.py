@@ -146,6 +146,14 @@ class LiberoEnv(RootBodyPoses):
             if name is not None:
                 self.geom_to_object[gid] = self.geom_to_part[gid] = self.object_ids[name]
 
+    def support_at(self, z: float) -> None:
+        """The robot's support is at height ``z`` (m; the perceived table or floor): the arm's IK keeps its links
+        above it (``params.table``, which in our own scenes is the table we build)."""
+        import dataclasses
+
+        t = self.params.table
+        self.params = dataclasses.replace(self.params, table=dataclasses.replace(t, offset=(*t.offset[:2], z)))
+
     # -- LIBERO's episode ---------------------------------------------------------------------------------
     def reset(self) -> None:
         self.inner.reset()
