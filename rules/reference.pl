@@ -26,7 +26,7 @@ Distances are measured in the table's plane (x, y).
 %     * on(L): Object rests on L (akb:on), is above it (akb:above), or stands over it: its middle is within
 %       L's footprint and its top higher than L's (perception extends what it cannot see of an object down to
 %       the table, so a bowl stacked on a ramekin may come with neither relation);
-%     * in(L): Object is in or inside L;
+%     * in(L): Object is in or inside L (akb:in, akb:inside), its top below L's;
 %     * next_to(L): of the Category's objects not on or in L, Object is the nearest to L;
 %     * between(A, B): of the Category's objects, Object is the nearest to the segment from A to B, and lies
 %       alongside it (its foot on the segment falls between the ends);
@@ -42,7 +42,9 @@ referent(Category, Where, Object) :-
 pick(on(L0), Os, O) :-
     resolve(L0, L), member(O, Os), once(( triple(O, akb:on, L) ; triple(O, akb:above, L) ; stands_over(O, L) )).
 pick(in(L0), Os, O) :-
-    resolve(L0, L), member(O, Os), once(( triple(O, akb:in, L) ; triple(O, akb:inside, L) )).
+    resolve(L0, L), member(O, Os), once(( triple(O, akb:in, L) ; triple(O, akb:inside, L) )),
+    \+ tops_over(O, L).
+
 pick(next_to(L0), Os, O) :-
     resolve(L0, L), position(L, LX, LY, _),
     findall(D-C, ( member(C, Os), C \== L, \+ triple(C, akb:on, L), \+ triple(C, akb:in, L),
@@ -61,6 +63,12 @@ pick(centre, Os, O) :-
     findall(D-C, ( member(C, Os), position(C, X, Y, _), plane_distance(X-Y, MX-MY, D) ), Ds),
     min_member(_-O, Ds).
 
+%   tops_over(+O, +L): O's top is above L's: what stands on a cabinet is not in its drawer, though perception,
+%   extending each object down to the table, may find it within the cabinet's box.
+tops_over(O, L) :-
+    position(O, _, _, Z), vector(O, akb:dimensions, _, _, DZ),
+    position(L, _, _, LZ), vector(L, akb:dimensions, _, _, LDZ),
+    Z + DZ / 2 > LZ + LDZ / 2.
 %   segment_foot(+A, +B, +P, -T, -D): the foot of P on the line through A and B is A + T (B - A), at distance D.
 segment_foot(AX-AY, BX-BY, PX-PY, T, D) :-
     DX is BX - AX, DY is BY - AY, L2 is DX * DX + DY * DY, L2 > 0,
@@ -75,13 +83,13 @@ plane_distance(X0-Y0, X1-Y1, D) :-
 %   its middle, a cup on a larger box stands within it), and O's top is above L's.
 stands_over(O, L) :-
     O \== L,
-    position(O, X, Y, Z), vector(O, akb:dimensions, DX, DY, DZ),
-    position(L, LX, LY, LZ), vector(L, akb:dimensions, LDX, LDY, LDZ),
+    position(O, X, Y, _), vector(O, akb:dimensions, DX, DY, _),
+    position(L, LX, LY, _), vector(L, akb:dimensions, LDX, LDY, _),
     (   abs(X - LX) =< LDX / 2, abs(Y - LY) =< LDY / 2
     ->  true
     ;   abs(X - LX) =< DX / 2, abs(Y - LY) =< DY / 2
     ),
-    Z + DZ / 2 > LZ + LDZ / 2.
+    tops_over(O, L).
 
 %!  position(+Object, -X, -Y, -Z) is semidet.
 %
