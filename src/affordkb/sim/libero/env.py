@@ -10,6 +10,7 @@ segmentation lookups (geom -> object and part) and the robot's guard for perceiv
 
 from __future__ import annotations
 
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +40,7 @@ class LiberoEnv(RootBodyPoses):
         activate()
         from libero.libero.envs import TASK_MAPPING, bddl_utils
 
-        from affordkb.sim.env import OwnContextRenderer, absolute_osc_config
+        from affordkb.sim.env import absolute_osc_config
 
         _stand_floor_robots_on_a_null_mount()
         self.params = params or default_params()
@@ -52,14 +53,12 @@ class LiberoEnv(RootBodyPoses):
         self.perceived_run = False
         self.step_hook = None
         self.judged_names: dict[str, str] = {}
-        self.inner = TASK_MAPPING[self.problem_name](
+        self.inner = _ours(TASK_MAPPING[self.problem_name])(
             str(self.bddl_file), robots=["Panda"], controller_configs=absolute_osc_config(),
             gripper_types="default", initialization_noise=None, use_camera_obs=False, has_renderer=False,
             has_offscreen_renderer=True, render_camera=None, control_freq=self.params.control.freq,
             horizon=10**9, ignore_done=True, hard_reset=False, camera_names=list(camera_names),
             camera_heights=128, camera_widths=128, renderer="mujoco")
-        if self.inner.sim._render_context_offscreen is None:
-            OwnContextRenderer(self.inner.sim, device_id=-1)
         self._lookups()
 
     # -- what our skills and cameras read -----------------------------------------------------------------
@@ -187,6 +186,27 @@ class LiberoEnv(RootBodyPoses):
 
     def close(self) -> None:
         self.inner.close()
+
+
+@cache
+def _ours(problem_class):
+    """LIBERO's problem class as our cameras need it rendered: no multisampling (it blends depth across object
+    edges into points on neither object, and LIBERO's default is 4 samples) and a render context freed in its
+    own GL context (:class:`affordkb.sim.env.OwnContextRenderer`), as AffordEnv has them."""
+    from affordkb.sim.env import OwnContextRenderer
+
+    class Rendered(problem_class):
+        def _initialize_sim(self, xml_string=None):
+            super()._initialize_sim(xml_string)
+            self.sim.model.vis.quality.offsamples = 0  # read when the offscreen context is made, after this
+
+        def _reset_internal(self):
+            if self.has_offscreen_renderer and self.sim._render_context_offscreen is None:
+                OwnContextRenderer(self.sim, device_id=self.render_gpu_device_id)
+            super()._reset_internal()
+
+    Rendered.__name__ = Rendered.__qualname__ = problem_class.__name__
+    return Rendered
 
 
 def _stand_floor_robots_on_a_null_mount() -> None:
