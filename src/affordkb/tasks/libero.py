@@ -337,24 +337,32 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, 
     if not plan.ranked:
         return False, False, "no acceptable grasp"
     real = env.true_name(obj)
+    geometries = scene_kb.scene_geometry()[0]
+    held = np.vstack([m.vertices for m in target.parts.values()])
+    # The highest top the carried object must clear: any perceived object's but its own.
+    clear = max(float(np.vstack([m.vertices for m in g.parts.values()])[:, 2].max())
+                for name, g in geometries.items() if name != obj)
     with force_limited_grip(env, param("grip_force")):
         for c in plan.ranked[:3]:
             set_grip_force(env, scene_kb.grip_force(obj, c))
-            out = skills.pick(real, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()))
-            lines.append(f"pick with grasp {c.id} on the {c.part}: {out.reason.value} ({out.steps} steps)")
+            # Where the object's bottom hangs below the hand; lift it only as high as it must go to clear the rest
+            # (LIBERO's step limits leave no time for our default 30 cm).
+            hang = float(c.pose[2, 3]) - float(held[:, 2].min())
+            lift = float(np.clip(clear + p["place_above_m"] + hang - c.pose[2, 3], p["min_lift_m"],
+                                 skills.p.lift_height))
+            out = skills.pick(real, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()), lift_height=lift)
+            lines.append(f"pick with grasp {c.id} on the {c.part} (lift {lift * 100:.0f} cm): {out.reason.value} "
+                         f"({out.steps} steps)")
             if out.ok or out.steps > 0 or budget.spent:
                 break  # a grasp that moved the arm has moved the scene too: the plan no longer holds
         if not out.ok:
             if budget.succeeded_at is not None:
                 return True, True, None
             return False, False, "step limit reached" if budget.spent else f"pick failed: {out.reason.value}"
-        # The object as completed, held where the grasp took it: the hand keeps its turn from the grasp to the
-        # set-down, so the object's middle stays where it was from the hand, and its bottom hangs below it.
-        held = np.vstack([m.vertices for m in target.parts.values()])
+        # The hand keeps its turn from the grasp to the set-down, so the object's middle stays where it was from the
+        # hand: that middle goes over the middle of the host as completed (the camera sees its near side).
         offset = c.pose[:2, 3] - (held.min(axis=0)[:2] + held.max(axis=0)[:2]) / 2
-        hang = float(c.pose[2, 3]) - float(held[:, 2].min())
-        # The object's middle over the middle of the host as completed (the camera sees its near side), above its top.
-        host_pts = np.vstack([m.vertices for m in scene_kb.scene_geometry()[0][host].parts.values()])
+        host_pts = np.vstack([m.vertices for m in geometries[host].parts.values()])
         lo, hi = host_pts.min(axis=0), host_pts.max(axis=0)
         over = np.array([*((lo[:2] + hi[:2]) / 2 + offset), hi[2] + p["place_above_m"] + hang])
         out = skills.place(Pose(over, skills.current_pose().rot), real)
