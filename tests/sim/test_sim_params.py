@@ -99,8 +99,9 @@ SKILLS_AS_THEY_WERE = {
     "door_reach_pos_tolerance": 0.01, "door_push_past": 0.01, "door_closed_fraction": 0.5, "door_back_out": 0.06,
     "door_rise": 0.06,
 }
-# Added since, with the perceived runs' feel of "held" (not literals before).
-NEW_SKILLS = {"held_min_width": 0.003, "held_min_force": 1.0}
+# Added since, with the perceived runs' feel of "held" (not literals before), and the approach's own tolerance
+# (control.pos_tolerance before it, which it equals in our scenes).
+NEW_SKILLS = {"held_min_width": 0.003, "held_min_force": 1.0, "approach_pos_tolerance": 0.006}
 
 
 def test_the_skills_parameters_are_the_numbers_the_code_had():

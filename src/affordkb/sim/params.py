@@ -82,6 +82,7 @@ class SkillParams:
 
     approach_speed: float
     approach_hold_factor: int
+    approach_pos_tolerance: float
     held_min_width: float
     held_min_force: float
     reconfigure_tolerance_factor: float

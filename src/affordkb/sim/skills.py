@@ -306,6 +306,7 @@ class Skills:
     def approach(self, grasp: Pose) -> Outcome:
         """Moves straight along the approach axis to the grasp pose (at reduced speed)."""
         return self.move_to(grasp, skill="approach", speed=self.sp.approach_speed,
+                            pos_tol=self.sp.approach_pos_tolerance,
                             hold_steps=self.sp.approach_hold_factor * self.p.settle_steps)
 
     def close(self, obj: str | None = None) -> Outcome:
