@@ -138,7 +138,7 @@ def run_libero_trial(trial, ctx) -> dict:
     task = task_by_slug(trial.task)
     spec = load_bddl(task.bddl)
     p = params()
-    env = LiberoEnv(task.bddl)
+    env = LiberoEnv(task.bddl, params=_sim_params(p))
     lines: list[str] = []
     scene = f"libero-{trial.trial}-{abs(hash(trial.task)) % 10**8}"
     try:
@@ -172,6 +172,19 @@ def run_libero_trial(trial, ctx) -> dict:
         "steps": budget.used, "max_steps": task.max_steps, "succeeded_at": budget.succeeded_at, "log": lines,
         "seconds": round(time.perf_counter() - t0, 3),
     }
+
+
+def _sim_params(p: dict):
+    """Our simulation parameters with what LIBERO's trials change: a grasp's approach stops within
+    approach_pos_tolerance_m of the planned pose (the perceived geometry is a few millimetres off, and the hand
+    that touches the object first stops short of it)."""
+    import dataclasses
+
+    from affordkb.sim.params import default_params
+
+    sim = default_params()
+    return dataclasses.replace(sim, skills=dataclasses.replace(
+        sim.skills, approach_pos_tolerance=p["approach_pos_tolerance_m"]))
 
 
 class Budget:
@@ -310,6 +323,27 @@ def _pick_and_place(env, scene_kb, spec, budget, method: str, seed: int, lines: 
     return picked, placed, None
 
 
+def _unreachable(env, skills, p: dict):
+    """A planner veto (grasp.planner.Veto): a grasp the arm cannot reach is no grasp. The hand cannot come at an
+    object from beyond it, toward the robot (cheap to see), nor where the arm's IK finds no configuration for the
+    pre-grasp pose; the planner then looks further down its ranking instead of offering those."""
+    from affordkb.sim import arm
+
+    base = env.sim.data.body_xpos[env.sim.model.body_name2id(env.robots[0].robot_model.root_body)]
+    standoff = skills.p.pregrasp_standoff
+
+    def veto(c) -> list[str]:
+        back = base[:2] - c.pose[:2, 3]
+        back = back / max(float(np.linalg.norm(back)), 1e-9)
+        if float(c.approach[:2] @ back) > p["max_approach_toward_robot"]:
+            return ["the arm (from beyond the object)"]
+        if arm.solve_ik(env, c.pose[:3, 3] - standoff * c.approach, c.pose[:3, :3]) is None:
+            return ["the arm (no IK)"]
+        return []
+
+    return veto
+
+
 def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, host_name, lines, p):
     """One atom: (picked, placed, reason or None)."""
     from affordkb.kb.params import param
@@ -331,7 +365,7 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, 
     with outside("the judge: which LIBERO object each perceived one is"):
         env.judged_names = identify(env, [(o.name, str(o.category).split("#")[-1], np.median(o.points, axis=0))
                                           for o in graph.objects])
-    plan, target, _checker = scene_kb.plan(spec.task, obj, method)
+    plan, target, _checker = scene_kb.plan(spec.task, obj, method, veto=_unreachable(env, skills, p))
     lines.append(f"plan for {obj} (the judge: {env.true_name(obj)}; the goal's: {obj_name}): {len(plan.ranked)} "
                  f"acceptable of {plan.candidates} candidates")
     if not plan.ranked:
@@ -350,9 +384,14 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, 
             hang = float(c.pose[2, 3]) - float(held[:, 2].min())
             lift = float(np.clip(clear + p["place_above_m"] + hang - c.pose[2, 3], p["min_lift_m"],
                                  skills.p.lift_height))
-            out = skills.pick(real, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()), lift_height=lift)
-            lines.append(f"pick with grasp {c.id} on the {c.part} (lift {lift * 100:.0f} cm): {out.reason.value} "
-                         f"({out.steps} steps)")
+            out = skills.pick(real, Pose(c.pose[:3, 3].copy(), c.pose[:3, :3].copy()), lift_height=lift,
+                              plan_arm=True)
+            failed = f" in {out.detail['failed']}" if not out.ok and out.detail.get("failed") else ""
+            if "pos_error" in out.detail and not out.ok:
+                failed += (f", {out.detail['pos_error'] * 1000:.0f} mm and "
+                           f"{np.degrees(out.detail['rot_error']):.0f} deg off")
+            lines.append(f"pick with grasp {c.id} on the {c.part} (lift {lift * 100:.0f} cm): {out.reason.value}"
+                         f"{failed} ({out.steps} steps)")
             if out.ok or out.steps > 0 or budget.spent:
                 break  # a grasp that moved the arm has moved the scene too: the plan no longer holds
         if not out.ok:
