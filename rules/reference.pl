@@ -15,7 +15,7 @@ Distances are measured in the table's plane (x, y).
 :- use_module(library(semweb/rdf11), [op(_, _, (^^))]).   % typed literals: String^^Type
 :- use_module(library(lists), [member/2, min_member/2, max_list/2, min_list/2]).
 :- use_module(library(yall)).
-:- use_module(library(apply), [maplist/3]).
+:- use_module(library(apply), [maplist/3, foldl/4]).
 :- use_module(graph, [triple/3, resolve/2, instance_of/2]).
 :- use_module(objects, [object/1]).
 
@@ -30,6 +30,9 @@ Distances are measured in the table's plane (x, y).
 %     * next_to(L): of the Category's objects not on or in L, Object is the nearest to L;
 %     * between(A, B): of the Category's objects, Object is the nearest to the segment from A to B, and lies
 %       alongside it (its foot on the segment falls between the ends);
+%     * side(S): of the Category's objects, Object is the leftmost, rightmost, frontmost (nearest the robot),
+%       backmost or middle one (S = left, right, front, back, middle), as a robot facing along the world's x axis
+%       sees them (ours and LIBERO's do);
 %     * centre: of the Category's objects, Object is the nearest to the middle of the perceived objects'
 %       extent (the table's centre as the camera sees what stands on it).
 %
@@ -55,6 +58,16 @@ pick(between(A0, B0), Os, O) :-
     findall(D-C, ( member(C, Os), C \== A, C \== B, position(C, X, Y, _),
                    segment_foot(AX-AY, BX-BY, X-Y, T, D), T > 0, T < 1 ), Ds),
     min_member(_-O, Ds).
+pick(side(Side), Os, O) :-
+    findall(K-C, ( member(C, Os), position(C, X, Y, _), side_key(Side, X, Y, K) ), Ks),
+    Ks = [_, _|_],                      % a side among one is no side
+    (   Side == middle
+    ->  findall(X-Y, ( member(C, Os), position(C, X, Y, _) ), XYs),
+        mean_xy(XYs, MX, MY),
+        findall(D-C, ( member(C, Os), position(C, X, Y, _), plane_distance(X-Y, MX-MY, D) ), Ds),
+        min_member(_-O, Ds)
+    ;   min_member(_-O, Ks)
+    ).
 pick(centre, Os, O) :-
     findall(X-Y, ( object(S), position(S, X, Y, _) ), XYs),
     maplist([X-_, X]>>true, XYs, Xs), maplist([_-Y, Y]>>true, XYs, Ys),
@@ -69,6 +82,19 @@ tops_over(O, L) :-
     position(O, _, _, Z), vector(O, akb:dimensions, _, _, DZ),
     position(L, _, _, LZ), vector(L, akb:dimensions, _, _, LDZ),
     Z + DZ / 2 > LZ + LDZ / 2.
+%   side_key(+Side, +X, +Y, -Key): the least Key is the object furthest to Side (the robot looks along +x: its
+%   left is +y, its front the least x).
+side_key(left, _, Y, K) :- K is -Y.
+side_key(right, _, Y, Y).
+side_key(front, X, _, X).
+side_key(back, X, _, K) :- K is -X.
+side_key(middle, _, _, 0).
+
+mean_xy(XYs, MX, MY) :-
+    length(XYs, N), N > 0,
+    foldl([X-Y, SX0-SY0, SX-SY]>>(SX is SX0 + X, SY is SY0 + Y), XYs, 0-0, TX-TY),
+    MX is TX / N, MY is TY / N.
+
 %   segment_foot(+A, +B, +P, -T, -D): the foot of P on the line through A and B is A + T (B - A), at distance D.
 segment_foot(AX-AY, BX-BY, PX-PY, T, D) :-
     DX is BX - AX, DY is BY - AY, L2 is DX * DX + DY * DY, L2 > 0,

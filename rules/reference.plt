@@ -39,6 +39,12 @@ test(the_bowl_next_to_the_ramekin, all(O == [akb:bowl1])) :-
     in_scene(t_reference, referent(akb:'Bowl', next_to(ramekin0), O)).
 test(the_bowl_at_the_centre, all(O == [akb:bowl1])) :-
     in_scene(t_reference, referent(akb:'Bowl', centre, O)).
+test(the_left_bowl_as_the_robot_sees_them, all(O == [akb:bowl0])) :-
+    in_scene(t_reference, referent(akb:'Bowl', side(left), O)).
+test(the_front_bowl_is_the_nearest_the_robot, all(O == [akb:bowl1])) :-
+    in_scene(t_reference, referent(akb:'Bowl', side(front), O)).
+test(one_plate_has_no_side, fail) :-
+    in_scene(t_reference, referent(akb:'Plate', side(left), _)).
 test(no_bowl_is_in_the_plate, fail) :-
     in_scene(t_reference, referent(akb:'Bowl', in(plate0), _)).
 % A ramekin is a bowl (kb/libero.ttl): it is not between the plate and itself.

@@ -1,4 +1,5 @@
-"""What the words after a noun say about which object is meant: "the bowl between the plate and the ramekin".
+"""What the words after a noun say about which object is meant: "the bowl between the plate and the ramekin", "the
+bowl on the left"; and a landmark's own side word ("the left plate").
 
 :func:`where` reads such a phrase into the term rules/reference.pl's ``referent/3`` decides over the scene
 graph (``between(A, B)``, ``next_to(L)``, ``on(L)``, ``in(L)``, ``centre``), its landmarks still as words;
@@ -12,8 +13,10 @@ import re
 from dataclasses import dataclass
 
 _THE = r"(?:the\s+)?"
+SIDES = ("left", "right", "front", "back", "middle")  # as the robot sees the table: rules/reference.pl side/1
 # Most specific first: "in the top layer of the wooden cabinet" before "in the ...", "on top of" before "on".
 _FORMS = (
+    ("side", re.compile(r"^(?:on|at|in|to)\s+the\s+(?P<a>" + "|".join(SIDES) + r")$")),
     ("centre", re.compile(rf"^(?:from|at|on|in)\s+{_THE}(?:\w+\s+)?table\s+cent(?:er|re)$")),
     ("between", re.compile(rf"^between\s+{_THE}(?P<a>.+?)\s+and\s+{_THE}(?P<b>.+)$")),
     ("next_to", re.compile(rf"^(?:next\s+to|beside|near)\s+{_THE}(?P<a>.+)$")),
@@ -40,6 +43,12 @@ def where(phrase: str) -> Where | None:
         if m:
             return Where(relation, tuple(v for k, v in sorted(m.groupdict().items()) if v))
     return None
+
+
+def side_of(words: str) -> tuple[str | None, str]:
+    """A landmark's side word and noun: "left plate" -> ("left", "plate"); "plate" -> (None, "plate")."""
+    first, _, rest = words.strip().partition(" ")
+    return (first, rest) if first in SIDES and rest else (None, words.strip())
 
 
 def phrase_after(instruction: str, noun: str) -> str:

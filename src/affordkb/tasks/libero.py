@@ -246,11 +246,13 @@ def _openable(libero_category: str) -> bool:
     return AKB.Openable in CategoryKnowledge(knowledge_graph()).object_affordances(AKB[class_of(libero_category)[0]])
 
 
-def _perceived(graph, env, name: str, scene_kb=None, instruction: str = "") -> str:
-    """The perceived object that is the goal's ``name``, known by its category; where several of it are seen, the one
-    the instruction's words after its noun describe ("the bowl between the plate and the ramekin"), decided by
-    rules/reference.pl's referent/3 over the scene graph. LookupError when none is seen, or the words do not tell
-    which (the message says why)."""
+def _perceived(graph, env, name: str, scene_kb=None, instruction: str = "", of: tuple[str, ...] = ()) -> str:
+    """The perceived object that is the goal's ``name``, known by its category. Where several of it are seen: the one
+    the instruction's words after its noun describe ("the bowl between the plate and the ramekin"), or, for the
+    goal's target (``of``: the nouns of the object put there), the landmark the words after the object's noun name
+    ("the white mug on the left plate"); rules/reference.pl's referent/3 decides over the scene graph. LookupError
+    when none is seen, or the words do not tell which (the message says why)."""
+    from affordkb.perception.reference import phrase_after, where
     from affordkb.sim.libero.categories import class_of
 
     cls, label = class_of(env.category_of(name))
@@ -261,29 +263,50 @@ def _perceived(graph, env, name: str, scene_kb=None, instruction: str = "") -> s
         raise LookupError(f"no perceived {label} for {name}")
     if scene_kb is None:
         raise LookupError(f"{len(seen)} perceived {label}s for {name}")
-    return _referent(graph, scene_kb, cls, label, env.category_of(name).replace("_", " "), instruction, len(seen))
+    nouns = of or (env.category_of(name).replace("_", " "), label)
+    phrase = next((ph for ph in (phrase_after(instruction, n) for n in nouns) if ph), "")
+    place = where(phrase)
+    if of:
+        if place is None or not place.landmarks:
+            raise LookupError(f"{len(seen)} perceived {label}s, and the instruction says no one of them for {name} "
+                              f"(after the {nouns[-1]}: {phrase!r})")
+        return _landmark(graph, scene_kb, place.landmarks[-1])
+    if place is None:
+        raise LookupError(f"{len(seen)} perceived {label}s, and the instruction's words after the {label} "
+                          f"({phrase!r}) say no place that tells which")
+    return _referent(scene_kb, cls, label, place, [] if place.relation == "side" else
+                     [_landmark(graph, scene_kb, w) for w in place.landmarks])
 
 
-def _referent(graph, scene_kb, cls: str, label: str, noun: str, instruction: str, n: int) -> str:
+def _nouns(env, name: str) -> tuple[str, ...]:
+    """The words an instruction may call an object by: its LIBERO category's, its class's label."""
+    from affordkb.sim.libero.categories import class_of
+
+    return env.category_of(name).replace("_", " "), class_of(env.category_of(name))[1]
+
+
+def _landmark(graph, scene_kb, words: str) -> str:
+    """The one perceived object a landmark's words name ("the ramekin", "the left plate")."""
+    from affordkb.perception.reference import Where, side_of
+
+    side, noun = side_of(words)
+    match = scene_kb.builder.grounder.best(noun, "category")
+    mine = [o.name for o in graph.objects if match is not None and o.category == match.term]
+    if side is not None and len(mine) > 1:
+        return _referent(scene_kb, match.term.split("#")[-1], noun, Where("side", (side,)), [])
+    if len(mine) != 1:
+        known = match.term.split("#")[-1] if match else "no category"
+        raise LookupError(f"{len(mine)} perceived {noun} ({known}) for the landmark '{words}'")
+    return mine[0]
+
+
+def _referent(scene_kb, cls: str, label: str, place, landmarks: list[str]) -> str:
+    """referent/3's answer for ``place`` (reference.Where) with its landmarks as perceived objects."""
     from affordkb.kb.goals import Term, Var, goal
     from affordkb.kb.namespace import AKB
-    from affordkb.perception.reference import phrase_after, where
 
-    phrase = phrase_after(instruction, noun) or phrase_after(instruction, label)
-    place = where(phrase)
-    if place is None:
-        raise LookupError(f"{n} perceived {label}s, and the instruction's words after the {label} "
-                          f"({phrase!r}) say no place that tells which")
-    landmarks = []
-    for words in place.landmarks:
-        match = scene_kb.builder.grounder.best(words, "category")
-        mine = [o.name for o in graph.objects if match is not None and o.category == match.term]
-        if len(mine) != 1:
-            known = match.term.split("#")[-1] if match else "no category"
-            raise LookupError(f"{n} perceived {label}s {place.relation.replace('_', ' ')} the {words}: "
-                              f"{len(mine)} perceived {words} ({known})")
-        landmarks.append(mine[0])
-    where_term = Term(place.relation, tuple(landmarks)) if landmarks else place.relation
+    args = tuple(place.landmarks) if place.relation == "side" else tuple(landmarks)
+    where_term = Term(place.relation, args) if args else place.relation
     rows = scene_kb.engine.query(goal("referent", str(AKB[cls]), where_term, Var("O")), scene=scene_kb.scene,
                                  limit=1).rows
     if not rows:
@@ -359,7 +382,7 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, 
         env.support_at(graph.support.z)
     try:
         obj = _perceived(graph, env, obj_name, scene_kb, env.language)
-        host = _perceived(graph, env, host_name, scene_kb, env.language)
+        host = _perceived(graph, env, host_name, scene_kb, env.language, of=_nouns(env, obj_name))
     except LookupError as e:
         return False, False, str(e)
     with outside("the judge: which LIBERO object each perceived one is"):
