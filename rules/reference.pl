@@ -30,9 +30,10 @@ Distances are measured in the table's plane (x, y).
 %     * next_to(L): of the Category's objects not on or in L, Object is the nearest to L;
 %     * between(A, B): of the Category's objects, Object is the nearest to the segment from A to B, and lies
 %       alongside it (its foot on the segment falls between the ends);
-%     * side(S): of the Category's objects, Object is the leftmost, rightmost, frontmost (nearest the robot),
-%       backmost or middle one (S = left, right, front, back, middle), as a robot facing along the world's x axis
-%       sees them (ours and LIBERO's do);
+%     * side(S, VX, VY): of the Category's objects, Object is the leftmost, rightmost, frontmost (nearest the
+%       viewer), backmost or middle one (S = left, right, front, back, middle) as a viewer at (VX, VY) looking
+%       at them sees them: the words' speaker (LIBERO's instructions speak as its agentview camera sees the
+%       table, facing the robot: their left is the robot's right);
 %     * centre: of the Category's objects, Object is the nearest to the middle of the perceived objects'
 %       extent (the table's centre as the camera sees what stands on it).
 %
@@ -58,16 +59,15 @@ pick(between(A0, B0), Os, O) :-
     findall(D-C, ( member(C, Os), C \== A, C \== B, position(C, X, Y, _),
                    segment_foot(AX-AY, BX-BY, X-Y, T, D), T > 0, T < 1 ), Ds),
     min_member(_-O, Ds).
-pick(side(Side), Os, O) :-
-    findall(K-C, ( member(C, Os), position(C, X, Y, _), side_key(Side, X, Y, K) ), Ks),
-    Ks = [_, _|_],                      % a side among one is no side
-    (   Side == middle
-    ->  findall(X-Y, ( member(C, Os), position(C, X, Y, _) ), XYs),
-        mean_xy(XYs, MX, MY),
-        findall(D-C, ( member(C, Os), position(C, X, Y, _), plane_distance(X-Y, MX-MY, D) ), Ds),
-        min_member(_-O, Ds)
-    ;   min_member(_-O, Ks)
-    ).
+pick(side(Side, VX, VY), Os, O) :-
+    findall(X-Y, ( member(C, Os), position(C, X, Y, _) ), XYs),
+    XYs = [_, _|_],                     % a side among one is no side
+    mean_xy(XYs, MX, MY),
+    plane_distance(MX-MY, VX-VY, L), L > 0,
+    DX is (MX - VX) / L, DY is (MY - VY) / L,    % the viewer's line of sight; its right is (DY, -DX)
+    findall(K-C, ( member(C, Os), position(C, X, Y, _), R is (X - MX) * DY - (Y - MY) * DX,
+                   side_key(Side, R, X-Y, VX-VY, MX-MY, K) ), Ks),
+    min_member(_-O, Ks).
 pick(centre, Os, O) :-
     findall(X-Y, ( object(S), position(S, X, Y, _) ), XYs),
     maplist([X-_, X]>>true, XYs, Xs), maplist([_-Y, Y]>>true, XYs, Ys),
@@ -82,13 +82,13 @@ tops_over(O, L) :-
     position(O, _, _, Z), vector(O, akb:dimensions, _, _, DZ),
     position(L, _, _, LZ), vector(L, akb:dimensions, _, _, LDZ),
     Z + DZ / 2 > LZ + LDZ / 2.
-%   side_key(+Side, +X, +Y, -Key): the least Key is the object furthest to Side (the robot looks along +x: its
-%   left is +y, its front the least x).
-side_key(left, _, Y, K) :- K is -Y.
-side_key(right, _, Y, Y).
-side_key(front, X, _, X).
-side_key(back, X, _, K) :- K is -X.
-side_key(middle, _, _, 0).
+%   side_key(+Side, +Right, +P, +Viewer, +Middle, -Key): the least Key is the object furthest to Side; Right is
+%   how far P lies to the viewer's right of the objects' middle.
+side_key(left, R, _, _, _, R).
+side_key(right, R, _, _, _, K) :- K is -R.
+side_key(front, _, P, V, _, K) :- plane_distance(P, V, K).
+side_key(back, _, P, V, _, K) :- plane_distance(P, V, D), K is -D.
+side_key(middle, _, P, _, M, K) :- plane_distance(P, M, K).
 
 mean_xy(XYs, MX, MY) :-
     length(XYs, N), N > 0,

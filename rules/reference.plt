@@ -39,12 +39,18 @@ test(the_bowl_next_to_the_ramekin, all(O == [akb:bowl1])) :-
     in_scene(t_reference, referent(akb:'Bowl', next_to(ramekin0), O)).
 test(the_bowl_at_the_centre, all(O == [akb:bowl1])) :-
     in_scene(t_reference, referent(akb:'Bowl', centre, O)).
-test(the_left_bowl_as_the_robot_sees_them, all(O == [akb:bowl0])) :-
-    in_scene(t_reference, referent(akb:'Bowl', side(left), O)).
-test(the_front_bowl_is_the_nearest_the_robot, all(O == [akb:bowl1])) :-
-    in_scene(t_reference, referent(akb:'Bowl', side(front), O)).
+% Seen from behind the robot (x = -1, looking along +x), the bowl at y = 0.2 is on the left; seen from the far
+% side of the table (x = 1, as LIBERO's instructions speak), it is on the right.
+test(the_left_bowl_as_seen_from_the_robot, all(O == [akb:bowl0])) :-
+    in_scene(t_reference, referent(akb:'Bowl', side(left, -1.0, 0.0), O)).
+test(the_left_bowl_as_seen_from_across_the_table, all(O == [akb:ramekin0])) :-
+    in_scene(t_reference, referent(akb:'Bowl', side(left, 1.0, 0.0), O)).
+test(the_front_bowl_is_the_nearest_the_viewer, all(O == [akb:bowl1])) :-
+    in_scene(t_reference, referent(akb:'Bowl', side(front, -1.0, 0.0), O)).
+test(the_middle_bowl, all(O == [akb:bowl1])) :-
+    in_scene(t_reference, referent(akb:'Bowl', side(middle, -1.0, 0.0), O)).
 test(one_plate_has_no_side, fail) :-
-    in_scene(t_reference, referent(akb:'Plate', side(left), _)).
+    in_scene(t_reference, referent(akb:'Plate', side(left, -1.0, 0.0), _)).
 test(no_bowl_is_in_the_plate, fail) :-
     in_scene(t_reference, referent(akb:'Bowl', in(plate0), _)).
 % A ramekin is a bowl (kb/libero.ttl): it is not between the plate and itself.

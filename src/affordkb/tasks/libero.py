@@ -305,7 +305,13 @@ def _referent(scene_kb, cls: str, label: str, place, landmarks: list[str]) -> st
     from affordkb.kb.goals import Term, Var, goal
     from affordkb.kb.namespace import AKB
 
-    args = tuple(place.landmarks) if place.relation == "side" else tuple(landmarks)
+    if place.relation == "side":
+        # Sides as the words' speaker sees them: LIBERO's instructions speak as its camera sees the table (facing
+        # the robot), the camera this scene was perceived from.
+        viewer = scene_kb.frame.extrinsics[:2, 3]
+        args = (place.landmarks[0], float(viewer[0]), float(viewer[1]))
+    else:
+        args = tuple(landmarks)
     where_term = Term(place.relation, args) if args else place.relation
     rows = scene_kb.engine.query(goal("referent", str(AKB[cls]), where_term, Var("O")), scene=scene_kb.scene,
                                  limit=1).rows
@@ -391,6 +397,9 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, 
     plan, target, _checker = scene_kb.plan(spec.task, obj, method, veto=_unreachable(env, skills, p))
     lines.append(f"plan for {obj} (the judge: {env.true_name(obj)}; the goal's: {obj_name}): {len(plan.ranked)} "
                  f"acceptable of {plan.candidates} candidates")
+    if not plan.candidates:
+        return False, False, (f"no grasp of the perceived {obj} fits the hand (LIBERO's objects are perceived as one "
+                              "part, their body: a mug's handle is not told apart)")
     if not plan.ranked:
         return False, False, "no acceptable grasp"
     real = env.true_name(obj)
