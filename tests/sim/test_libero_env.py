@@ -112,3 +112,25 @@ def test_an_unknown_libero_object_is_a_physical_object_with_a_warning(caplog):
     with caplog.at_level(logging.WARNING, logger="affordkb.sim.libero.categories"):
         assert categories.class_of("porcelain_teapot_9") == ("PhysicalObject", "physical object")
     assert "porcelain_teapot_9" in caplog.text
+
+
+@pytest.mark.slow
+def test_the_stove_s_knob_is_perceived_as_the_part_turning_it_on_takes():
+    from affordkb.kb.goals import Var, goal
+    from affordkb.perceived_scene import PerceivedScene
+    from affordkb.perception.detectors.sim import SimDetector
+    from affordkb.perception.sources import frame_from_sim
+    from affordkb.sim.camera import Cameras
+
+    task, env = _env("libero_goal:7")
+    try:
+        env.set_init_state(task.init_states()[0])
+        frame = Cameras(env, 256, 256).render("agentview")
+        assert ("flat_stove_1", "knob") in set(frame.part_names.values())
+        scene = PerceivedScene("t_libero_knob")
+        graph = scene.perceive_frame(frame_from_sim(frame), detector=SimDetector(anonymous=True, labels=env.labels()))
+        [stove] = [o.name for o in graph.objects if str(o.category).endswith("#Stove")]
+        rows = scene.engine.query(goal("grasp_part", "turning on", stove, Var("P")), scene=scene.scene).rows
+        assert [str(r["P"]) for r in rows] == [f"https://w3id.org/affordkb#{stove}_knob"]
+    finally:
+        env.close()

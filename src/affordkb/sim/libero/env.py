@@ -137,13 +137,30 @@ class LiberoEnv(RootBodyPoses):
                   if o.category_name not in SUPPORTS}
         self.body_ids = bodies
         owner = _body_owner(m, bodies)
+        annotated = part_annotations()
+        pid = 0
+        part_of_body: dict[int, int] = {}
         for oid, name in enumerate(bodies, start=1):
             self.object_ids[name] = oid
-            self.part_ids[(name, BODY)] = oid
+            pid += 1
+            self.part_ids[(name, BODY)] = pid
+            parts = annotated.get(self.category_of(name), {}).get("parts", {})
+            for suffix, part in parts.items():
+                pid += 1
+                self.part_ids[(name, part)] = pid
+                top = m.body_name2id(f"{name}_{suffix}")
+                for b in range(m.nbody):  # the part's body and every body below it
+                    a = b
+                    while a not in (top, 0):
+                        a = int(m.body_parentid[a])
+                    if a == top:
+                        part_of_body[b] = pid
         for gid in range(m.ngeom):
-            name = owner.get(int(m.geom_bodyid[gid]))
+            b = int(m.geom_bodyid[gid])
+            name = owner.get(b)
             if name is not None:
-                self.geom_to_object[gid] = self.geom_to_part[gid] = self.object_ids[name]
+                self.geom_to_object[gid] = self.object_ids[name]
+                self.geom_to_part[gid] = part_of_body.get(b, self.part_ids[(name, BODY)])
 
     def support_at(self, z: float) -> None:
         """The robot's support is at height ``z`` (m; the perceived table or floor): the arm's IK keeps its links
@@ -186,6 +203,14 @@ class LiberoEnv(RootBodyPoses):
 
     def close(self) -> None:
         self.inner.close()
+
+
+@cache
+def part_annotations() -> dict:
+    """parts.json: the moving parts of LIBERO's articulated objects by LIBERO category (its "_why" says how)."""
+    from affordkb.params_file import read_json
+
+    return {k: v for k, v in read_json(Path(__file__).with_name("parts.json")).items() if not k.startswith("_")}
 
 
 @cache
