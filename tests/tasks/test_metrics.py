@@ -100,6 +100,18 @@ def test_report_puts_the_papers_numbers_beside_ours(tmp_path):
     assert {f.name for f in files} >= {"report.md", "table3.png", "table4.png"}
 
 
+def test_the_libero_table_stands_our_suites_beside_the_published_policies():
+    rows = [row(f"libero_object:{i}", "full", 0, i < 3, libero=True, suite="libero_object") for i in range(4)]
+    rows += [row("libero_10:1", m, t, t == 0, libero=True, suite="libero_10") for m in ("geometry", "full")
+             for t in range(2)]
+    text = report.markdown(rows)
+    assert "| libero_object | Ours (full) | 4 | 4 | 75 (30-95) | 88.4 | 98.4 |" in text
+    assert "| libero_10 | Geometry-only | 1 | 2 | 50 (9-91) | 53.7 | 94.5 |" in text
+    assert "| libero_10:1 (LIVING_ROOM_SCENE2: the cream cheese box and the butter in the basket) | 50 (2) | 50 (2) |" \
+        in text
+    assert report.libero_table([row("pick_from_clutter", "full", 0, True)]) is None
+
+
 def test_the_plots_draw_each_rate_with_its_wilson_interval(tmp_path, monkeypatch):
     from matplotlib.axes import Axes
 

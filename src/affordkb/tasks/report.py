@@ -191,6 +191,44 @@ def holding_table(rows: list[dict]) -> str | None:
     return "\n".join(lines)
 
 
+def libero_table(rows: list[dict]) -> str | None:
+    """LIBERO's suites: our success per suite and method beside the published figures of learned policies
+    (tasks/libero.json), then the paper's six LIBERO tasks by method."""
+    from affordkb.tasks.libero import SUITES, params
+    from affordkb.tasks.metrics import wilson
+
+    mine = [r for r in rows if r.get("libero")]
+    if not mine:
+        return None
+    p = params()
+    published = p["published"]
+    methods = [m for m in METHODS if any(r["method"] == m for r in mine)]
+    lines = ["LIBERO's suites: LIBERO's scenes, init states and success check; ours perceived, with no demonstration "
+             "(the learned policies' figures are from their papers: tasks/libero.json)", "",
+             "| Suite | Method | Tasks | Trials | Success % (95% CI) | " + " | ".join(published) + " |",
+             "|---|---|---:|---:|---:|" + "---:|" * len(published)]
+    for suite in SUITES:
+        for m in methods:
+            got = [r for r in mine if r.get("suite") == suite and r["method"] == m]
+            if not got:
+                continue
+            k = sum(r["success"] for r in got)
+            lo, hi = wilson(k, len(got))
+            theirs = " | ".join(_f(published[name].get(suite), 1) for name in published)
+            lines.append(f"| {suite} | {METHODS[m].title} | {len({r['task'] for r in got})} | {len(got)} | "
+                         f"{100 * k / len(got):.0f} ({lo:.0f}-{hi:.0f}) | {theirs} |")
+    paper = [(slug, title) for slug, title in p["paper_tasks"].items() if any(r["task"] == slug for r in mine)]
+    if paper:
+        s = summarize([r for r in mine if r["task"] in p["paper_tasks"]])
+        lines += ["", "The paper's six LIBERO tasks: success % (n)", "",
+                  "| Task | " + " | ".join(METHODS[m].title for m in methods) + " |",
+                  "|---|" + "---:|" * len(methods)]
+        for slug, title in paper:
+            cells = [f"{_f(s[(slug, m)].success)} ({s[(slug, m)].n})" if (slug, m) in s else "-" for m in methods]
+            lines.append(f"| {slug} ({title}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def per_task_table(rows: list[dict]) -> str:
     """Every (task, method) with the reasons its trials failed: where to look next."""
     lines = ["| Task | Method | n | Success % | Pick % | Place % | Collision % | Stability % | Failures |",
@@ -221,7 +259,7 @@ def markdown(rows: list[dict], command: str = "") -> str:
 
 def _tables(rows: list[dict]) -> list[str]:
     parts: list[str] = []
-    for table in (table_iii(rows), table_iv(rows), ablation_table(rows), holding_table(rows)):
+    for table in (table_iii(rows), table_iv(rows), libero_table(rows), ablation_table(rows), holding_table(rows)):
         if table:
             parts += ["", table]
     parts += ["", "### Every method over every task", "", method_table(rows),
