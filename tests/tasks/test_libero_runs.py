@@ -56,3 +56,14 @@ def test_the_list_names_libero_s_suites_and_their_tasks():
 def test_an_unknown_suite_index_is_a_user_error(tmp_path):
     r = _run("run", "libero_goal:10", "--out", str(tmp_path), timeout=300)
     assert r.returncode == 2 and "libero_goal has tasks 0 to 9" in r.stderr, r.stderr[-2000:]
+
+
+def test_a_libero_task_is_named_by_its_name_or_its_suite_and_index():
+    from affordkb.tasks.command import resolve_any
+
+    name = "pick_up_the_black_bowl_between_the_plate_and_the_ramekin_and_place_it_on_the_plate"
+    assert resolve_any([name]) == ["libero_spatial:0"]
+    assert resolve_any(["libero_spatial:0,pick_from_clutter", "libero_goal:9"]) == [
+        "libero_spatial:0", "pick_from_clutter", "libero_goal:9"]
+    with pytest.raises(KeyError, match="nor is it a LIBERO task"):
+        resolve_any(["pick_up_the_teapot"])

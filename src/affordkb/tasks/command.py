@@ -157,10 +157,27 @@ def resolve_any(names: list[str]) -> list[str]:
 
     out: list[str] = []
     for n in (n for name in names for n in name.split(",") if n):
-        for slug in ([t.slug for t in resolve(n)] if is_libero_name(n) else [t.slug for t in resolve_tasks(n)]):
-            if slug not in out:
-                out.append(slug)
+        if is_libero_name(n):
+            slugs = [t.slug for t in resolve(n)]
+        else:
+            try:
+                slugs = [t.slug for t in resolve_tasks(n)]
+            except KeyError as ours:
+                slugs = _libero_named(n, ours)
+        out += [s for s in slugs if s not in out]
     return out
+
+
+def _libero_named(name: str, ours: KeyError) -> list[str]:
+    """A name that is none of our tasks: a LIBERO task's (libero_spatial's names start with no scene), or the
+    error naming ours and where LIBERO's are listed."""
+    from affordkb.sim.libero.install import LiberoMissing
+    from affordkb.tasks.libero import resolve
+
+    try:
+        return [t.slug for t in resolve(name)]
+    except (KeyError, LiberoMissing):
+        raise KeyError(f"{ours.args[0]}; nor is it a LIBERO task (`affordkb run --list` names them)") from None
 
 
 def cmd_run(args) -> int:
