@@ -130,6 +130,7 @@ def run_libero_trial(trial, ctx) -> dict:
     from affordkb.perceived_scene import PerceivedScene
     from affordkb.sim.libero.env import LiberoEnv
     from affordkb.tasks.bddl import load_bddl
+    from affordkb.tasks.methods import METHODS
     from affordkb.tasks.runner import contact_settings, provenance
 
     if trial.perception != "perceived":
@@ -149,11 +150,9 @@ def run_libero_trial(trial, ctx) -> dict:
             lines.append(f"init state {trial.trial % len(states)} of {len(states)} (LIBERO's init file)")
         env.settle(p["wait_steps"])
         env.perceived_run = True
-        base = env.sim.data.body_xpos[env.sim.model.body_name2id(env.robots[0].robot_model.root_body)].copy()
-        scene_kb = PerceivedScene(scene, engine=ctx.engine, store=ctx.store, builder=_rebased(ctx.builder, base))
+        scene_kb = PerceivedScene(scene, engine=ctx.engine, store=ctx.store,
+                                  builder=_rebased(ctx.builder, env.robot_base()))
         budget = Budget(env, task.max_steps)
-        from affordkb.tasks.methods import METHODS
-
         planner = METHODS[trial.method].planner  # the method's grasp choice; LIBERO trials run no monitor yet
         picked, placed, reason = _pick_and_place(env, scene_kb, spec, budget, planner, trial.seed, lines, p)
         env.perceived_run = False
@@ -199,7 +198,7 @@ class Budget:
         self.used += 1
         if self.succeeded_at is None and self.env.check_success():
             self.succeeded_at = self.used
-        return self.used >= self.limit or self.succeeded_at is not None
+        return self.spent or self.succeeded_at is not None
 
     @property
     def spent(self) -> bool:
@@ -358,7 +357,7 @@ def _unreachable(env, skills, p: dict):
     pre-grasp pose; the planner then looks further down its ranking instead of offering those."""
     from affordkb.sim import arm
 
-    base = env.sim.data.body_xpos[env.sim.model.body_name2id(env.robots[0].robot_model.root_body)]
+    base = env.robot_base()
     standoff = skills.p.pregrasp_standoff
 
     def veto(c) -> list[str]:

@@ -63,22 +63,11 @@ class LiberoEnv(RootBodyPoses):
 
     # -- what our skills and cameras read -----------------------------------------------------------------
     def __getattr__(self, name: str):
-        # The rest of robosuite's environment (its clock, timesteps, renderer flags) is LIBERO's environment's.
+        # What our skills read of a robosuite environment (sim, robots, step, control_freq, its timesteps) is
+        # LIBERO's environment's.
         if name == "inner":
             raise AttributeError(name)
         return getattr(self.inner, name)
-
-    @property
-    def sim(self):
-        return self.inner.sim
-
-    @property
-    def robots(self):
-        return self.inner.robots
-
-    @property
-    def control_freq(self) -> float:
-        return self.inner.control_freq
 
     @property
     def cur_time(self) -> float:
@@ -88,16 +77,9 @@ class LiberoEnv(RootBodyPoses):
     def cur_time(self, t: float) -> None:  # the IK's joint moves (sim.arm) advance LIBERO's clock, not a copy
         self.inner.cur_time = t
 
-    @property
-    def control_timestep(self) -> float:
-        return self.inner.control_timestep
-
-    @property
-    def model_timestep(self) -> float:
-        return self.inner.model_timestep
-
-    def step(self, action: np.ndarray):
-        return self.inner.step(action)
+    def robot_base(self) -> np.ndarray:
+        """Where the robot's base stands (world, m): the robot's own state, not the scene's."""
+        return self.sim.data.body_xpos[self.sim.model.body_name2id(self.robots[0].robot_model.root_body)].copy()
 
     @property
     def object_names(self) -> list[str]:
