@@ -19,7 +19,7 @@ def _run(*args, timeout=900):
 
 @pytest.mark.slow
 def test_a_task_of_each_suite_runs_to_libero_s_check(tmp_path):
-    tasks = "libero_spatial:0,libero_object:1,libero_goal:1"
+    tasks = "libero_spatial:0,libero_object:1,libero_goal:3"  # goal:3 opens a drawer and puts the bowl in it
     r = _run("run", tasks, "--trials", "1", "--method", "full", "--workers", "1", "--quiet", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr[-3000:]
     rows = [json.loads(line) for line in (tmp_path / "trials.jsonl").read_text().splitlines()]
@@ -30,6 +30,8 @@ def test_a_task_of_each_suite_runs_to_libero_s_check(tmp_path):
         assert isinstance(row["success"], bool) and row["reason"], row
         assert row["max_steps"] == limits[row["suite"]] and 0 <= row["steps"] <= row["max_steps"], row
         assert row["perception"] == "perceived" and row["log"][0].startswith("init state 0 of 50"), row
+        if row["task"] == "libero_goal:3":  # the drawer is opened first, though the goal says only In
+            assert row["log"][1].startswith("open wooden_cabinet_1_top_region"), row["log"]
         if row["success"]:
             assert row["reason"] == "ok" and row["succeeded_at"] is not None and row["pick"] and row["place"]
 

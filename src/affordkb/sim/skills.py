@@ -578,25 +578,52 @@ class Skills:
         return grasp_pose(centre, (0, 0, -1), t_body[:3, 0])
 
     def _move_joint(self, fixture: str, body: str, target_q: float, skill: str) -> Outcome:
-        """Grasps the handle, drags it along the joint's path to ``target_q``, lets go and backs off."""
+        """Grasps the handle of one of our fixtures and drags it along the joint's path to ``target_q``."""
         env = self.env
         joint = env.objects[fixture].model.body(body).joint
-        steps0 = self.steps
-        grasp = self.nearest(self.handle_grasp(fixture, body))
-        standoff = self.sp.handle_pregrasp_standoff
-        for step in (lambda: self.pregrasp(grasp, standoff), lambda: self.approach(grasp), lambda: self.close()):
-            out = step()
-            if not out.ok:
-                return Outcome(skill, out.reason, self.steps - steps0, {"failed": out.skill})
-        q0 = env.joint_position(fixture, body)
         t_body = env.body_pose_matrix(fixture, body)
         pivot = t_body[:3, 3] + t_body[:3, :3] @ np.asarray(joint.pos)
-        axis = t_body[:3, :3] @ np.asarray(joint.axis)
-        hinge = joint.kind == "hinge"
+        return self.drag_joint(self.nearest(self.handle_grasp(fixture, body)), pivot,
+                               t_body[:3, :3] @ np.asarray(joint.axis), joint.kind == "hinge",
+                               lambda: env.joint_position(fixture, body), target_q, skill)
+
+    def drag_joint(self, grasp: Pose, pivot, axis, hinge: bool, joint_q: Callable[[], float], target_q: float,
+                   skill: str, *, plan_arm: bool = False, retreat=None, push: bool = False,
+                   above: float = 0.0, past: float = 0.0) -> Outcome:
+        """Grasps a handle at ``grasp``, drags it along a joint's path to ``target_q``, lets go and backs off.
+
+        The path turns about ``axis`` through ``pivot`` (a hinge: a door, a knob) or slides along ``axis`` (a
+        drawer); ``joint_q`` reads the joint, whose coordinate grows along the axis. ``plan_arm`` first moves the
+        arm by IK to the pre-grasp (a hand that is not pointing down); ``retreat`` is the way the hand backs off
+        once done (default: straight up). ``push``: the closed hand comes to ``grasp`` (its finger tips against the
+        part) and pushes instead of holding. ``above``: the hand first comes down to the pre-grasp from that high
+        over it (to pass over the fixture instead of through it). ``past``: the hand's path goes that much beyond
+        ``target_q`` (a push keeps pressing through the arm's lag; a joint stops at its limit).
+        """
+        steps0 = self.steps
+        standoff = self.sp.handle_pregrasp_standoff
+        pre = grasp.shifted(-standoff * grasp.approach)
+        if push:
+            steps = [lambda: self.pregrasp(grasp, standoff),
+                     lambda: self._gripper(CLOSE, self.p.gripper_close_steps, skill), lambda: self.approach(grasp)]
+        else:
+            steps = [lambda: self.pregrasp(grasp, standoff), lambda: self.approach(grasp), lambda: self.close()]
+        if above:
+            steps.insert(0, lambda: self.move_to(pre.shifted((0, 0, above)), skill=skill,
+                                                 pos_tol=self.sp.retreat_pos_tolerance))
+        if plan_arm:
+            steps.insert(0, lambda: self.reconfigure(pre.shifted((0, 0, above))))
+        for step in steps:
+            out = step()
+            if not out.ok and not (out.skill == "reconfigure" and out.reason is Reason.UNREACHED):
+                return Outcome(skill, out.reason, self.steps - steps0, {"failed": out.skill})
+        q0 = joint_q()
+        pivot, axis = np.asarray(pivot, dtype=float), np.asarray(axis, dtype=float)
         # Slower than in free space: the hand drags a fixture through a compliant grasp.
-        n = max(1, int(np.ceil(abs(target_q - q0) / (self.sp.drag_speed * (self._w if hinge else self._v)))))
+        end = target_q + np.sign(target_q - q0) * past
+        n = max(1, int(np.ceil(abs(end - q0) / (self.sp.drag_speed * (self._w if hinge else self._v)))))
         for i in range(1, n + 1):
-            dq = (target_q - q0) * i / n
+            dq = (end - q0) * i / n
             if hinge:
                 r = Rotation.from_rotvec(axis * dq).as_matrix()
                 pose = Pose(pivot + r @ (grasp.pos - pivot), r @ grasp.rot)
@@ -606,16 +633,17 @@ class Skills:
             if self._step(pose, skill):
                 return Outcome(skill, Reason.ABORTED, self.steps - steps0)
         # Hold the end pose until the joint gets there: the compliant arm lags the path.
+        settled = self.sp.hinge_settle_tolerance if hinge else self.sp.slide_settle_tolerance
         for _ in range(self.p.settle_steps):
-            settled = self.sp.hinge_settle_tolerance if hinge else self.sp.slide_settle_tolerance
-            if abs(env.joint_position(fixture, body) - target_q) < settled:
+            if abs(joint_q() - target_q) < settled:
                 break
             if self._step(self._cmd, skill):
                 return Outcome(skill, Reason.ABORTED, self.steps - steps0)
-        self.release()
-        self.move_to(self._cmd.shifted((0, 0, self.sp.fixture_retreat_height)), skill="retreat",
-                     pos_tol=self.sp.retreat_pos_tolerance)
-        q = env.joint_position(fixture, body)
+        if not push:
+            self.release()
+        away = (0, 0, self.sp.fixture_retreat_height) if retreat is None else retreat
+        self.move_to(self._cmd.shifted(away), skill="retreat", pos_tol=self.sp.retreat_pos_tolerance)
+        q = joint_q()
         reached_tol = self.sp.hinge_reached_tolerance if hinge else self.sp.slide_reached_tolerance
         reached = abs(q - target_q) <= reached_tol
         return Outcome(skill, Reason.OK if reached else Reason.NOT_MOVED, self.steps - steps0, {"q": q, "q0": q0})

@@ -6,9 +6,11 @@ init state ``i`` of the task's init file, as LIBERO's evaluations do), and its o
 robot perceives LIBERO's camera, writes the scene graph, asks the knowledge base and the planner for a grasp,
 and our skills drive LIBERO's Panda.
 
-What a trial does today: picks the goal's first object and sets it down on or in the goal's target (LIBERO's
-``On`` and ``In``), perceived. Goals that open, close or turn things (``Open``, ``Close``, ``TurnOn``...) and goals
-of several atoms after the first end the trial with a reason saying so (issue 15, part 4).
+What a trial does: in the order a person would take (a drawer opened before something goes in, closed after),
+it opens, closes and turns LIBERO's fixtures (sim/libero/fixtures.py: scripted on LIBERO's joints and handles, as our
+own suite's fixture handling is, not perceived), and picks each object the goal puts on or in something, perceived,
+and sets it down there. Goals it cannot do yet (setting down on a region of the table, putting in through a
+microwave's side, pushing) end the trial with a reason saying so.
 """
 
 from __future__ import annotations
@@ -176,14 +178,15 @@ def run_libero_trial(trial, ctx) -> dict:
 def _sim_params(p: dict):
     """Our simulation parameters with what LIBERO's trials change: a grasp's approach stops within
     approach_pos_tolerance_m of the planned pose (the perceived geometry is a few millimetres off, and the hand
-    that touches the object first stops short of it)."""
+    that touches the object first stops short of it), and a fixture's handle is dragged at the fixture's
+    drag_speed."""
     import dataclasses
 
     from affordkb.sim.params import default_params
 
     sim = default_params()
     return dataclasses.replace(sim, skills=dataclasses.replace(
-        sim.skills, approach_pos_tolerance=p["approach_pos_tolerance_m"]))
+        sim.skills, approach_pos_tolerance=p["approach_pos_tolerance_m"], drag_speed=p["fixture"]["drag_speed"]))
 
 
 class Budget:
@@ -215,34 +218,60 @@ def _rebased(builder, robot_base):
     return b
 
 
-def _goals(spec) -> list[tuple[str, str, str]] | str:
-    """(predicate, object, target object) of each atom of the goal, in order, or why the goal is not built yet."""
+FIXTURE_VERBS = ("open", "close", "turnon", "turnoff")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One thing a trial does: put ``obj`` on or in ``host`` (``verb`` "on" or "in"; ``region`` the host's region
+    when the host opens, a drawer's inside), or open, close or turn on or off the fixture state ``obj``."""
+
+    verb: str
+    obj: str
+    host: str | None = None
+    region: str | None = None
+
+
+def _goals(spec) -> list[Step] | str:
+    """The goal's atoms as steps in the order a person would take them: fixtures opened and turned first (and a
+    fixture opened before something goes into it, though the goal does not say so), then the objects put on or in
+    their targets in the goal's order, then fixtures closed (LIBERO's goals are conjunctions: "put the bowl in the
+    drawer and close it" lists the close first). Or why the goal is not built yet."""
+    from affordkb.kb.namespace import AKB
+
     atoms = spec.goal_atoms
     if not atoms:
         return "the goal names nothing to do"
-    out = []
+    first: list[Step] = []
+    puts: list[Step] = []
+    last: list[Step] = []
     for atom in atoms:
+        if atom.predicate in FIXTURE_VERBS and len(atom.args) == 1:
+            step = Step(atom.predicate, atom.args[0])
+            (last if atom.predicate == "close" else first).append(step)
+            continue
         if atom.predicate not in ("on", "in") or len(atom.args) != 2:
-            return f"goal {atom} is not built for LIBERO yet: only On and In (issue 15, part 4)"
+            return f"goal {atom} is not built for LIBERO yet: only On, In, Open, Close, TurnOn and TurnOff"
         obj, where = atom.args
         host = spec.regions[where].target if where in spec.regions else where
         if spec.type_of(host) in SUPPORTS:
             return f"goal {atom}: setting down on a region of the {spec.type_of(host)} is not built for LIBERO yet"
-        if atom.predicate == "in" and where != host and _openable(spec.type_of(host)):
-            return (f"goal {atom}: putting it in the {spec.type_of(host)}'s {where[len(host) + 1:]} needs it opened "
-                    "first, not built for LIBERO yet (issue 15, part 4)")
-        out.append((atom.predicate, obj, host))
-    return out
+        region = where if where != host else None
+        if region is not None and _affords(spec.type_of(host), AKB.Openable) and Step("open", where) not in first:
+            first.append(Step("open", where))
+        puts.append(Step(atom.predicate, obj, host, region))
+    return first + puts + last
 
 
-def _openable(libero_category: str) -> bool:
-    """Whether the knowledge base says objects of this LIBERO category open (a cabinet's drawers, a microwave)."""
+def _affords(libero_category: str, affordance) -> bool:
+    """Whether the knowledge base says objects of this LIBERO category afford ``affordance`` (AKB.Openable: a
+    cabinet's drawers, a microwave; AKB.Turnable: a stove's knob)."""
     from affordkb.kb.knowledge import CategoryKnowledge
     from affordkb.kb.namespace import AKB
     from affordkb.kb.store import knowledge_graph
     from affordkb.sim.libero.categories import class_of
 
-    return AKB.Openable in CategoryKnowledge(knowledge_graph()).object_affordances(AKB[class_of(libero_category)[0]])
+    return affordance in CategoryKnowledge(knowledge_graph()).object_affordances(AKB[class_of(libero_category)[0]])
 
 
 def _perceived(graph, env, name: str, scene_kb=None, instruction: str = "", of: tuple[str, ...] = ()) -> str:
@@ -334,12 +363,15 @@ def _pick_and_place(env, scene_kb, spec, budget, method: str, seed: int, lines: 
     detector = SimDetector(anonymous=True, labels=env.labels(), seed=seed)
     skills = Skills(env, callback=budget, feel=True)
     picked = placed = True
-    for _pred, obj_name, host_name in goals:
+    for step in goals:
         if budget.succeeded_at is not None:
             break
-        picked_one, placed_one, reason = _one(env, scene_kb, spec, budget, method, cams, detector, skills,
-                                              obj_name, host_name, lines, p)
-        picked, placed = picked and picked_one, placed and placed_one
+        if step.verb in FIXTURE_VERBS:
+            reason = _articulate(env, skills, step, budget, lines, p["fixture"])
+        else:
+            picked_one, placed_one, reason = _one(env, scene_kb, spec, budget, method, cams, detector, skills,
+                                                  step, goals, lines, p)
+            picked, placed = picked and picked_one, placed and placed_one
         if reason is not None:
             return picked, placed, reason
     if budget.succeeded_at is None:
@@ -372,8 +404,84 @@ def _unreachable(env, skills, p: dict):
     return veto
 
 
-def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, host_name, lines, p):
-    """One atom: (picked, placed, reason or None)."""
+def _articulate(env, skills, step: Step, budget, lines: list[str], f: dict) -> str | None:
+    """Opens, closes or turns the fixture state ``step.obj`` (see sim/libero/fixtures.py); why not, when it fails.
+    A close is a push of the closed hand; the rest drag the handle (a knob, which the knowledge base calls
+    Turnable, is turned about its axis)."""
+    from affordkb.kb.namespace import AKB
+    from affordkb.sim.libero import fixtures as fx
+
+    if fx.holds(env, step.obj, step.verb):
+        lines.append(f"{step.verb} {step.obj}: already so (LIBERO's check)")
+        return None
+    try:
+        art = fx.articulation(env, step.obj)
+        goal = fx.target(env, art, step.verb, f["hinge_margin_rad"] if art.hinge else f["slide_margin_m"])
+    except ValueError as e:
+        return str(e)
+    q0 = art.q(env)
+    if step.verb == "close":
+        pose = fx.push_pose(env, art, goal, f["push_finger_clear_m"], f["push_tilt_rad"])
+        out = skills.drag_joint(skills.nearest(pose), art.pivot, art.axis, art.hinge, lambda: art.q(env), goal,
+                                step.verb, plan_arm=True, push=True, above=f["push_above_m"],
+                                past=f["push_past_rad"] if art.hinge else f["push_past_m"])
+    else:
+        grasp = skills.nearest(fx.handle_grasp(env, art, _affords(env.category_of(art.fixture), AKB.Turnable),
+                                               f["knob_grip_depth_m"]))
+        # A hand that took a drawer's bar from the front backs off the way it came, not up into the cabinet.
+        sideways = grasp.approach[2] > -0.5
+        out = skills.drag_joint(grasp, art.pivot, art.axis, art.hinge, lambda: art.q(env), goal, step.verb,
+                                plan_arm=True, retreat=-f["pull_retreat_m"] * grasp.approach if sideways else None)
+    lines.append(f"{step.verb} {step.obj} ({art.joint} {q0:.3f} -> {art.q(env):.3f}, target {goal:.3f}): "
+                 f"{out.reason.value}{' in ' + out.detail['failed'] if out.detail.get('failed') else ''} "
+                 f"({out.steps} steps)")
+    if budget.succeeded_at is not None or fx.holds(env, step.obj, step.verb):
+        return None
+    return "step limit reached" if budget.spent else f"could not {step.verb} {step.obj}: {out.reason.value}"
+
+
+def _farthest(graph, env, name: str, host: str) -> str:
+    """Of the perceived objects of ``name``'s class, the one farthest (in the table's plane) from the perceived
+    ``host``: where the goal puts several alike objects in one place, one that is not there yet."""
+    from affordkb.sim.libero.categories import class_of
+
+    cls, label = class_of(env.category_of(name))
+    middle = {o.name: np.median(o.points, axis=0)[:2] for o in graph.objects}
+    seen = [o.name for o in graph.objects if str(o.category).split("#")[-1] == cls and o.name != host]
+    if not seen:
+        raise LookupError(f"no perceived {label} for {name}")
+    return max(seen, key=lambda n: float(np.linalg.norm(middle[n] - middle[host])))
+
+
+def _spot_in_region(env, step: Step, geometries: dict, obj: str, host: str, cell: float, edge: float,
+                    share: tuple[int, int]):
+    """Where in the goal's region (x, y) the carried object's middle goes, and the height it is set down on. Into a
+    region (In: a drawer, a compartment): its part open from above (sim/libero/fixtures.py, read from LIBERO's
+    model), onto its floor; onto one (On: a stove's plate): all of it, onto the perceived host's top there. One
+    object goes to the middle of those cells; ``share`` (i, n): the i-th of n alike objects the goal puts there
+    ("both moka pots on the stove") goes to the i-th of n spots spread along the region's longer side (the side
+    facing the robot where they are alike) as far apart as they can be with each ``edge`` inside it."""
+    from affordkb.sim.libero.fixtures import open_part_of_region
+
+    cells, top = open_part_of_region(env, step.region, cell, covered_only=step.verb == "in")
+    lo, hi = cells.min(axis=0) - cell, cells.max(axis=0) + cell
+    if step.verb == "on":
+        pts = np.vstack([m.vertices for m in geometries[host].parts.values()])
+        below = pts[np.all((pts[:, :2] >= lo) & (pts[:, :2] <= hi), axis=1)]
+        top = max(top, float(below[:, 2].max())) if len(below) else top
+    i, n = share
+    if n == 1:
+        return cells.mean(axis=0), top
+    side = int(np.argmax((hi - lo) + np.array([0.0, 1e-6])))  # y where the sides are alike
+    spot = cells.mean(axis=0)
+    # As far apart as they can be, each middle ``edge`` inside the region (LIBERO's check wants it there).
+    first, last = lo[side] + edge, hi[side] - edge
+    spot[side] = first + i / (n - 1) * (last - first)
+    return cells[int(np.argmin(np.linalg.norm(cells - spot, axis=1)))], top
+
+
+def _one(env, scene_kb, spec, budget, method, cams, detector, skills, step: Step, goals: list[Step], lines, p):
+    """One put (the goal's ``goals``, of which it is one): (picked, placed, reason or None)."""
     from affordkb.kb.params import param
     from affordkb.perception.sources import frame_from_sim
     from affordkb.sim.gripper import force_limited_grip, set_grip_force
@@ -385,9 +493,16 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, 
     lines.append("perceived: " + ", ".join(f"{o.name} ({str(o.category).split('#')[-1]})" for o in graph.objects))
     if graph.support is not None:
         env.support_at(graph.support.z)
+    obj_name, host_name = step.obj, step.host
     try:
-        obj = _perceived(graph, env, obj_name, scene_kb, env.language)
         host = _perceived(graph, env, host_name, scene_kb, env.language, of=_nouns(env, obj_name))
+        alike = [g for g in goals if g.verb == step.verb and g.host == host_name and g.obj != obj_name
+                 and env.category_of(g.obj) == env.category_of(obj_name)]
+        if alike:
+            # "Put both moka pots on the stove": either may go first; the one not there yet is the farther one.
+            obj = _farthest(graph, env, obj_name, host)
+        else:
+            obj = _perceived(graph, env, obj_name, scene_kb, env.language)
     except LookupError as e:
         return False, False, str(e)
     with outside("the judge: which LIBERO object each perceived one is"):
@@ -432,11 +547,22 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, obj_name, 
         # The hand keeps its turn from the grasp to the set-down, so the object's middle stays where it was from the
         # hand: that middle goes over the middle of the host as completed (the camera sees its near side).
         offset = c.pose[:2, 3] - (held.min(axis=0)[:2] + held.max(axis=0)[:2]) / 2
-        host_pts = np.vstack([m.vertices for m in geometries[host].parts.values()])
-        lo, hi = host_pts.min(axis=0), host_pts.max(axis=0)
-        over = np.array([*((lo[:2] + hi[:2]) / 2 + offset), hi[2] + p["place_above_m"] + hang])
+        if step.region is None:
+            host_pts = np.vstack([m.vertices for m in geometries[host].parts.values()])
+            lo, hi = host_pts.min(axis=0), host_pts.max(axis=0)
+            middle, top, where = (lo[:2] + hi[:2]) / 2, hi[2], f"the {host}"
+        else:
+            try:
+                together = [g for g in goals if g.verb == step.verb and g.region == step.region
+                            and env.category_of(g.obj) == env.category_of(step.obj)]
+                middle, top = _spot_in_region(env, step, geometries, obj, host, p["region_cell_m"],
+                                              p["region_edge_m"], (together.index(step), len(together)))
+            except LookupError as e:
+                return True, False, str(e)
+            where = f"a free spot of {step.region}"
+        over = np.array([*(middle + offset), top + p["place_above_m"] + hang])
         out = skills.place(Pose(over, skills.current_pose().rot), real)
-        lines.append(f"place over the {host}: {out.reason.value} ({out.steps} steps)")
+        lines.append(f"place over {where}: {out.reason.value} ({out.steps} steps)")
     if budget.succeeded_at is not None:
         return True, True, None
     if out.reason is Reason.ABORTED and budget.spent:
