@@ -142,4 +142,6 @@ def test_a_goal_s_steps_come_in_the_order_a_person_would_take():
     assert steps("libero_goal:3")[0] == Step("open", "wooden_cabinet_1_top_region")
     assert [s.verb for s in steps("libero_10:8")] == ["turnon", "on", "on"]
     assert steps("libero_goal:7") == [Step("turnon", "flat_stove_1")]
+    # On top of the cabinet: nothing to open for that.
+    assert steps("libero_goal:2") == [Step("on", "wine_bottle_1", "wooden_cabinet_1", "wooden_cabinet_1_top_side")]
     assert "table" in steps("libero_goal:5")  # the plate pushed to a region of the table: not built

@@ -479,8 +479,14 @@ class Skills:
             centre[1] -= np.sign(hinge.pos[1]) * (reg.hi[1] - reg.lo[1]) / 4
         floor = t[:3, :3] @ centre + t[:3, 3]
         inside = self.hand_for_object(obj, floor + [0.0, 0.0, c + self.p.insert_height])
-        out_dir = -t[:3, 0]  # out of the opening
-        entry = inside.shifted(out_dir * (centre[0] - reg.lo[0] + self.p.insert_standoff))
+        return self.slide_in(obj, inside, -t[:3, 0], centre[0] - reg.lo[0])
+
+    def slide_in(self, obj: str | None, inside: Pose, out_dir, depth: float) -> Outcome:
+        """Carries the held object to the hand pose ``inside`` through an opening ``depth`` m from there along
+        ``out_dir`` (horizontal, out of the opening): at the current height to above a point ``insert_standoff``
+        outside the opening, down to it, in, then set down ``insert_height`` lower and let go; the hand backs out
+        the way it came."""
+        entry = inside.shifted(np.asarray(out_dir, dtype=float) * (depth + self.p.insert_standoff))
         above = entry.shifted((0.0, 0.0, max(0.0, self.current_pose().pos[2] - entry.pos[2])))
         steps0 = self.steps
         for target, speed in zip((above, entry, inside), self.sp.insert_speeds):

@@ -257,7 +257,8 @@ def _goals(spec) -> list[Step] | str:
         if spec.type_of(host) in SUPPORTS:
             return f"goal {atom}: setting down on a region of the {spec.type_of(host)} is not built for LIBERO yet"
         region = where if where != host else None
-        if region is not None and _affords(spec.type_of(host), AKB.Openable) and Step("open", where) not in first:
+        if (atom.predicate == "in" and region is not None and _affords(spec.type_of(host), AKB.Openable)
+                and Step("open", where) not in first):
             first.append(Step("open", where))
         puts.append(Step(atom.predicate, obj, host, region))
     return first + puts + last
@@ -383,18 +384,40 @@ def _pick_and_place(env, scene_kb, spec, budget, method: str, seed: int, lines: 
     return picked, placed, None
 
 
-def _unreachable(env, skills, p: dict):
+def _way_in(env, step: Step, cell: float):
+    """For a put into a region covered from above (a microwave's inside), its open side (fixtures.Opening); None
+    for any other put; a reason when the region has no way in."""
+    from affordkb.sim.libero.fixtures import open_part_of_region, opening
+
+    if step.verb != "in" or step.region is None:
+        return None
+    try:
+        open_part_of_region(env, step.region, cell)
+        return None
+    except LookupError as covered:
+        try:
+            return opening(env, step.region)
+        except LookupError as walled:
+            return f"{covered}; and {walled}"
+
+
+def _unreachable(env, skills, p: dict, way_in=None):
     """A planner veto (grasp.planner.Veto): a grasp the arm cannot reach is no grasp. The hand cannot come at an
     object from beyond it, toward the robot (cheap to see), nor where the arm's IK finds no configuration for the
-    pre-grasp pose; the planner then looks further down its ranking instead of offering those."""
+    pre-grasp pose; the planner then looks further down its ranking instead of offering those. With ``way_in`` (a
+    put through a region's open side), a grasp whose hand would not follow the object in behind it, its approach
+    within insert_max_angle_deg of the way in, is no grasp for this put either."""
     from affordkb.sim import arm
 
     base = env.robot_base()
     standoff = skills.p.pregrasp_standoff
+    side = np.cos(np.radians(p["insert_max_angle_deg"]))
 
     def veto(c) -> list[str]:
         back = base[:2] - c.pose[:2, 3]
         back = back / max(float(np.linalg.norm(back)), 1e-9)
+        if way_in is not None and float(c.approach @ way_in.inward) < side:
+            return ["the way in (the hand would not follow the object through the open side)"]
         if float(c.approach[:2] @ back) > p["max_approach_toward_robot"]:
             return ["the arm (from beyond the object)"]
         if arm.solve_ik(env, c.pose[:3, 3] - standoff * c.approach, c.pose[:3, :3]) is None:
@@ -411,6 +434,7 @@ def _articulate(env, skills, step: Step, budget, lines: list[str], f: dict) -> s
     from affordkb.kb.namespace import AKB
     from affordkb.sim.libero import fixtures as fx
 
+    step = Step(step.verb, fx.moving_state(env, step.obj))
     if fx.holds(env, step.obj, step.verb):
         lines.append(f"{step.verb} {step.obj}: already so (LIBERO's check)")
         return None
@@ -508,7 +532,10 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, step: Step
     with outside("the judge: which LIBERO object each perceived one is"):
         env.judged_names = identify(env, [(o.name, str(o.category).split("#")[-1], np.median(o.points, axis=0))
                                           for o in graph.objects])
-    plan, target, _checker = scene_kb.plan(spec.task, obj, method, veto=_unreachable(env, skills, p))
+    way_in = _way_in(env, step, p["region_cell_m"])
+    if isinstance(way_in, str):
+        return False, False, way_in
+    plan, target, _checker = scene_kb.plan(spec.task, obj, method, veto=_unreachable(env, skills, p, way_in))
     lines.append(f"plan for {obj} (the judge: {env.true_name(obj)}; the goal's: {obj_name}): {len(plan.ranked)} "
                  f"acceptable of {plan.candidates} candidates")
     if not plan.candidates:
@@ -547,7 +574,15 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, step: Step
         # The hand keeps its turn from the grasp to the set-down, so the object's middle stays where it was from the
         # hand: that middle goes over the middle of the host as completed (the camera sees its near side).
         offset = c.pose[:2, 3] - (held.min(axis=0)[:2] + held.max(axis=0)[:2]) / 2
-        if step.region is None:
+        if way_in is not None:
+            # Through the open side, the hand behind the object: its bottom middle slides to the region's middle.
+            bottom = np.array([*((held.min(axis=0)[:2] + held.max(axis=0)[:2]) / 2), held[:, 2].min()])
+            inside = way_in.middle + np.array([0.0, 0.0, skills.p.place_clearance + skills.p.insert_height])
+            half = float(np.max((held - bottom) @ way_in.inward))
+            out = skills.slide_in(real, Pose(inside + c.pose[:3, 3] - bottom, skills.current_pose().rot),
+                                  -way_in.inward, way_in.depth + half)
+            lines.append(f"slide into {step.region} through its open side: {out.reason.value} ({out.steps} steps)")
+        elif step.region is None:
             host_pts = np.vstack([m.vertices for m in geometries[host].parts.values()])
             lo, hi = host_pts.min(axis=0), host_pts.max(axis=0)
             middle, top, where = (lo[:2] + hi[:2]) / 2, hi[2], f"the {host}"
@@ -560,9 +595,10 @@ def _one(env, scene_kb, spec, budget, method, cams, detector, skills, step: Step
             except LookupError as e:
                 return True, False, str(e)
             where = f"a free spot of {step.region}"
-        over = np.array([*(middle + offset), top + p["place_above_m"] + hang])
-        out = skills.place(Pose(over, skills.current_pose().rot), real)
-        lines.append(f"place over {where}: {out.reason.value} ({out.steps} steps)")
+        if way_in is None:
+            over = np.array([*(middle + offset), top + p["place_above_m"] + hang])
+            out = skills.place(Pose(over, skills.current_pose().rot), real)
+            lines.append(f"place over {where}: {out.reason.value} ({out.steps} steps)")
     if budget.succeeded_at is not None:
         return True, True, None
     if out.reason is Reason.ABORTED and budget.spent:

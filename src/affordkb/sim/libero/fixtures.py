@@ -65,6 +65,16 @@ def articulation(env, state: str) -> Articulation:
                         d.body_xpos[body] + rot @ m.jnt_pos[jid], rot @ m.jnt_axis[jid], body)
 
 
+@outside("scripted: a fixture's joint, read from LIBERO's model")
+def moving_state(env, state: str) -> str:
+    """The object state whose joints open what ``state`` names: a drawer's region itself, or, for a region with no
+    joint of its own (a microwave's inside), its object (the microwave, by its door)."""
+    site = env.object_sites_dict.get(state)
+    if site is not None and not site.joints:
+        return site.parent_name
+    return state
+
+
 @outside("the judge: LIBERO's own predicate on a fixture")
 def holds(env, state: str, verb: str) -> bool:
     """LIBERO's own verdict on ``(verb state)``: is_open, is_close, turn_on, turn_off."""
@@ -205,3 +215,47 @@ def open_part_of_region(env, state: str, cell: float, covered_only: bool = True)
         raise LookupError(f"{state} is covered from above by the rest of its object: nothing can be set down in it "
                           "from above")
     return cells[free], top
+
+
+@dataclass(frozen=True)
+class Opening:
+    """The way into a region covered from above (a microwave's inside): through its open side."""
+
+    inward: np.ndarray   # horizontal unit vector, from the open side into the region
+    middle: np.ndarray   # the region's middle on its floor
+    depth: float         # from the open side to the middle, along inward
+
+
+@outside("scripted placement: an object's region, read from LIBERO's model")
+def opening(env, state: str) -> Opening:
+    """The open side of a region whose object walls it in (the side of a microwave where its door is open): of the
+    region's four horizontal sides, the one a ray from its middle leaves without meeting its object. LookupError
+    when every side is walled (a closed door) or more than one is open (not walled in)."""
+    import mujoco
+
+    m, d = env.sim.model, env.sim.data
+    sid = m.site_name2id(state)
+    rot, half, centre = d.site_xmat[sid].reshape(3, 3), m.site_size[sid], d.site_xpos[sid].copy()
+    owner = env.object_ids[env.object_sites_dict[state].parent_name]
+    geom = np.zeros(1, dtype=np.int32)
+    open_sides = []
+    for axis in (np.array([1.0, 0, 0]), np.array([0, 1.0, 0])):
+        for sign in (1.0, -1.0):
+            way = sign * axis
+            reach = _extent(rot, half, way)
+            start, hit = centre.copy(), False
+            while True:
+                dist = mujoco.mj_ray(m._model, d._data, start, way, None, 1, -1, geom)
+                if dist < 0 or float((start + dist * way - centre) @ way) > reach + 0.05:
+                    break
+                if env.geom_to_object[geom[0]] == owner:
+                    hit = True
+                    break
+                start = start + (dist + 1e-4) * way  # another object in the way (the mug inside): look past it
+            if not hit:
+                open_sides.append((way, reach))
+    if len(open_sides) != 1:
+        raise LookupError(f"{state} has {len(open_sides)} open sides (one is a way in under a cover)")
+    way, reach = open_sides[0]
+    floor = centre - np.array([0.0, 0.0, _extent(rot, half, np.array([0.0, 0.0, 1.0]))])
+    return Opening(-way, floor, reach)
