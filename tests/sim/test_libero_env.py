@@ -134,3 +134,24 @@ def test_the_stove_s_knob_is_perceived_as_the_part_turning_it_on_takes():
         assert [str(r["P"]) for r in rows] == [f"https://w3id.org/affordkb#{stove}_knob"]
     finally:
         env.close()
+
+
+@pytest.mark.slow
+def test_a_seeded_reset_stands_the_fixtures_in_the_same_place():
+    """LIBERO's reset places the fixtures by numpy's global generator and an init state does not move them: seeded,
+    a trial's cabinet stands where it stood the last time that trial ran."""
+    from affordkb.sim.libero.env import LiberoEnv
+    from affordkb.tasks.libero import task_by_slug
+
+    task = task_by_slug("libero_goal:0")
+    env = LiberoEnv(task.bddl)
+    try:
+        where = []
+        for seed in (7, 8, 7):
+            env.reset(seed=seed)
+            env.set_init_state(task.init_states()[0])
+            where.append(env.sim.data.body_xpos[env.body_ids["wooden_cabinet_1"]].copy())
+        assert np.array_equal(where[0], where[2])
+        assert not np.array_equal(where[0], where[1])  # another seed, another place: the seed is what decides
+    finally:
+        env.close()

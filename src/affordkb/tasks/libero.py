@@ -145,7 +145,7 @@ def run_libero_trial(trial, ctx) -> dict:
     lines: list[str] = []
     scene = f"libero-{trial.trial}-{abs(hash(trial.task)) % 10**8}"
     try:
-        env.reset()
+        env.reset(seed=trial.seed)
         states = task.init_states()
         if states is not None:
             env.set_init_state(states[trial.trial % len(states)])

@@ -153,7 +153,13 @@ class LiberoEnv(RootBodyPoses):
         self.params = dataclasses.replace(self.params, table=dataclasses.replace(t, offset=(*t.offset[:2], z)))
 
     # -- LIBERO's episode ---------------------------------------------------------------------------------
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
+        """LIBERO's reset, which places the fixtures anew: its region samplers draw from numpy's global generator
+        (which LIBERO's ``seed`` method seeds; robosuite 1.5 shadows that method with an attribute). An init state
+        sets only the joints, not where a fixture without one stands: with ``seed`` the same trial gets the same
+        scene in any process."""
+        if seed is not None:
+            np.random.seed(seed)
         self.inner.reset()
 
     def set_init_state(self, state: np.ndarray) -> None:
