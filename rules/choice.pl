@@ -3,12 +3,16 @@
             candidate/6,           % ?Plan, ?Id, ?Object, ?Part, ?Scores, ?Free
             approach/3,            % ?Plan, ?Id, ?Vector
             part_outward/3,        % ?Plan, ?Part, ?Vector
+            admissible/4,          % +Plan, +Method, +Task, ?Id
             acceptable/4,          % +Plan, +Method, +Task, ?Id
             rejected/5,            % +Plan, +Method, +Task, ?Id, -Why
+            prospects/4,           % +Plan, +Method, +Task, -Ids
             ranked/4,              % +Plan, +Method, +Task, -Ids
             chosen_grasp/4,        % +Plan, +Method, +Task, -Id
             through_body/2,        % +Plan, ?Id
             add_candidates/2,      % +Plan, +Facts
+            set_free/4,            % +Plan, +Id, +Static, +Path
+            withdraw/2,            % +Plan, +Id
             drop_plan/1            % +Plan
           ]).
 /** <module> Choosing among grasp candidates
@@ -17,9 +21,15 @@ The grasp planner asserts its candidates as facts, one plan at a time:
 
   - candidate(Plan, Id, Object, Part, s(Geom, Stable), free(Static, Path)): Part is the part's IRI (or
     the object's, for an object without parts); Geom is s_geom, Stable is s_stable of eq. 3; Static and
-    Path say whether the hand is collision-free at the grasp, and along the approach and lift.
+    Path say whether the hand is collision-free at the grasp, and along the approach and lift: true,
+    false, or unchecked while the planner has not checked it.
   - approach(Plan, Id, v(X, Y, Z)): the direction the hand moves in to grasp.
   - part_outward(Plan, Part, v(X, Y, Z)): for a handle, the direction it sticks out of the body.
+
+Collision checks are the planner's expensive step, so it asks first which candidates a method would take
+if their paths were clear (prospects/4, best first), checks those in that order and tells the result
+(set_free/4), until ranked/4 holds enough: the best acceptable candidates are then those of every
+candidate checked, without checking most of them.
 
 The methods the task runs compare differ only in the criteria method/2 gives them, so they share one code
 path. The methods and their criteria are data, kb/methods.json, which the Python side reads too.
@@ -28,6 +38,7 @@ path. The methods and their criteria are data, kb/methods.json, which the Python
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error),
               [ domain_error/2,
+                existence_error/2,
                 must_be/2
               ]).
 :- use_module(library(http/json), [json_read_dict/3]).
@@ -38,7 +49,7 @@ path. The methods and their criteria are data, kb/methods.json, which the Python
               ]).
 :- use_module(params, [param/2]).
 
-:- dynamic candidate/6, approach/3, part_outward/3, verdict/5.
+:- dynamic candidate/6, approach/3, part_outward/3, verdict/5, is_handle/3.
 
 %!  candidate(?Plan, ?Id, ?Object, ?Part, ?Scores, ?Free) is nondet.
 %
@@ -92,17 +103,30 @@ criteria(C, [score(Score), collision(Check)|Knowledge]) :-
    registry_methods(Dir, Clauses),
    compile_aux_clauses(Clauses).
 
-%!  acceptable(+Plan, +Method, +Task, ?Id) is nondet.
+%!  admissible(+Plan, +Method, +Task, ?Id) is nondet.
 %
-%   Candidate Id passes every check Method makes for Task.
-acceptable(Plan, Method, Task, Id) :-
+%   Candidate Id passes every check Method makes for Task but the collision check: the part and the
+%   approach are right, whether or not the hand's path is clear.
+admissible(Plan, Method, Task, Id) :-
     method(Method, Criteria),
-    candidate(Plan, Id, Object, Part, _, free(Static, Path)),
-    collision_ok(Criteria, Static, Path),
+    candidate(Plan, Id, Object, Part, _, _),
+    knowledge_ok(Criteria, Plan, Task, Id, Object, Part).
+
+knowledge_ok(Criteria, Plan, Task, Id, Object, Part) :-
     (   memberchk(knowledge, Criteria)
     ->  knowledge_accepts(Plan, Task, Id, Object, Part)
     ;   true
     ).
+
+%!  acceptable(+Plan, +Method, +Task, ?Id) is nondet.
+%
+%   Candidate Id passes every check Method makes for Task: it is admissible and its hand is clear where
+%   Method looks (at the grasp, or along the approach and lift too).
+acceptable(Plan, Method, Task, Id) :-
+    method(Method, Criteria),
+    candidate(Plan, Id, Object, Part, _, free(Static, Path)),
+    collision_ok(Criteria, Static, Path),
+    knowledge_ok(Criteria, Plan, Task, Id, Object, Part).
 
 collision_ok(Criteria, Static, Path) :-
     (   memberchk(collision(path), Criteria)
@@ -130,15 +154,18 @@ part_verdict(Plan, Task, Object, Part, Verdict) :-
 
 %!  rejected(+Plan, +Method, +Task, ?Id, -Why) is nondet.
 %
-%   Method turns candidate Id down for Task, for reason Why: collides(static), collides(path),
-%   forbidden_part(Part), not_functional_part(Part) or through_body(Part); the knowledge's reasons
-%   come first. A candidate is rejected exactly when it is not acceptable/4.
+%   Method turns candidate Id down for Task, for reason Why: forbidden_part(Part),
+%   not_functional_part(Part), through_body(Part), unchecked (its collisions were not checked),
+%   collides(static) or collides(path); the knowledge's reasons come first. A candidate is rejected
+%   exactly when it is not acceptable/4.
 rejected(Plan, Method, Task, Id, Why) :-
     method(Method, Criteria),
     candidate(Plan, Id, Object, Part, _, free(Static, Path)),
     (   memberchk(knowledge, Criteria), knowledge_rejects(Plan, Task, Id, Object, Part, Why)
-    ;   memberchk(collision(static), Criteria), Static \== true, Why = collides(static)
-    ;   memberchk(collision(path), Criteria), ( Static \== true ; Path \== true ), Why = collides(path)
+    ;   Static == unchecked, Why = unchecked
+    ;   Static \== unchecked, memberchk(collision(static), Criteria), Static \== true, Why = collides(static)
+    ;   Static \== unchecked, memberchk(collision(path), Criteria), ( Static \== true ; Path \== true ),
+        Why = collides(path)
     ).
 
 knowledge_rejects(Plan, Task, _Id, Object, Part, forbidden_part(Part)) :-
@@ -154,19 +181,40 @@ knowledge_rejects(Plan, _Task, Id, _Object, Part, through_body(Part)) :-
 %   handle_approach_limit along the handle's outward axis, so the hand would pass through the body.
 through_body(Plan, Id) :-
     candidate(Plan, Id, _, Part, _, _),
-    instance_of(Part, akb:'Handle'),
+    handle(Plan, Part),
     part_outward(Plan, Part, v(OX, OY, OZ)),
     approach(Plan, Id, v(AX, AY, AZ)),
     param(handle_approach_limit, Limit),
     AX*OX + AY*OY + AZ*OZ > Limit.
 
+%   handle(+Plan, +Part): Part is a handle; asked once per part and plan, as part_verdict/5 is.
+handle(Plan, Part) :-
+    is_handle(Plan, Part, B), !,
+    B == true.
+handle(Plan, Part) :-
+    (   instance_of(Part, akb:'Handle') -> B = true ; B = false ),
+    assertz(is_handle(Plan, Part, B)),
+    B == true.
+
+%!  prospects(+Plan, +Method, +Task, -Ids) is det.
+%
+%   The admissible candidates, best first by the score Method ranks by: the order in which their
+%   collisions are worth checking.
+prospects(Plan, Method, Task, Ids) :-
+    best_first(Plan, Method, Id, admissible(Plan, Method, Task, Id), Ids).
+
 %!  ranked(+Plan, +Method, +Task, -Ids) is det.
 %
 %   The acceptable candidates, best first by the score Method ranks by.
 ranked(Plan, Method, Task, Ids) :-
+    best_first(Plan, Method, Id, acceptable(Plan, Method, Task, Id), Ids).
+
+:- meta_predicate best_first(+, +, -, 0, -).
+
+best_first(Plan, Method, Id, Goal, Ids) :-
     method(Method, Criteria),
     memberchk(score(Kind), Criteria),
-    findall(S-Id, ( acceptable(Plan, Method, Task, Id), score(Plan, Id, Kind, S) ), Pairs),
+    findall(S-Id, ( Goal, score(Plan, Id, Kind, S) ), Pairs),
     sort(1, @>=, Pairs, Sorted),
     pairs_values(Sorted, Ids).
 
@@ -192,6 +240,25 @@ add_fact(Plan, approach(Id, V)) :- !, assertz(approach(Plan, Id, V)).
 add_fact(Plan, part_outward(P, V)) :- !, assertz(part_outward(Plan, P, V)).
 add_fact(_, F) :- domain_error(plan_fact, F).
 
+%!  set_free(+Plan, +Id, +Static, +Path) is det.
+%
+%   Candidate Id of Plan was checked: Static and Path (true or false) say whether the hand is clear at
+%   the grasp, and along the approach and lift.
+set_free(Plan, Id, Static, Path) :-
+    must_be(boolean, Static),
+    must_be(boolean, Path),
+    (   retract(candidate(Plan, Id, O, P, S, _))
+    ->  assertz(candidate(Plan, Id, O, P, S, free(Static, Path)))
+    ;   existence_error(candidate, Plan/Id)
+    ).
+
+%!  withdraw(+Plan, +Id) is det.
+%
+%   Candidate Id is no longer offered in Plan (the execution monitor takes it for something in the way).
+withdraw(Plan, Id) :-
+    retractall(candidate(Plan, Id, _, _, _, _)),
+    retractall(approach(Plan, Id, _)).
+
 %!  drop_plan(+Plan) is det.
 %
 %   Forget a plan's facts.
@@ -199,4 +266,5 @@ drop_plan(Plan) :-
     retractall(candidate(Plan, _, _, _, _, _)),
     retractall(approach(Plan, _, _)),
     retractall(part_outward(Plan, _, _)),
-    retractall(verdict(Plan, _, _, _, _)).
+    retractall(verdict(Plan, _, _, _, _)),
+    retractall(is_handle(Plan, _, _)).

@@ -7,11 +7,15 @@
 :- use_module(graph, [in_scene/2]).
 :- use_module(choice,
               [ method/2,
+                admissible/4,
                 acceptable/4,
                 rejected/5,
+                prospects/4,
                 ranked/4,
                 chosen_grasp/4,
                 add_candidates/2,
+                set_free/4,
+                withdraw/2,
                 drop_plan/1
               ]).
 :- use_module(explain, [explain/2]).
@@ -104,3 +108,43 @@ test(geometry_takes_the_blade, Id == 1) :-
     in_scene(t_choice, chosen_grasp(p2, geometry, cutting, Id)).
 
 :- end_rdf_tests(choice_knife).
+
+unchecked(Plan) :-
+    rdf_global_term(
+        [ candidate(1, akb:mug0, akb:mug0_handle, s(0.90, 0.80), free(unchecked, unchecked)),
+          candidate(2, akb:mug0, akb:mug0_handle, s(0.70, 0.50), free(true, true)),
+          candidate(3, akb:mug0, akb:mug0_body, s(0.99, 0.99), free(unchecked, unchecked)),
+          approach(1, v(-1, 0, 0)), approach(2, v(-1, 0, 0)), approach(3, v(0, 0, -1)),
+          part_outward(akb:mug0_handle, v(1, 0, 0))
+        ], Facts),
+    add_candidates(Plan, Facts).
+
+:- begin_rdf_tests(choice_lazy, t_choice, [setup(unchecked(p3)), cleanup(drop_plan(p3))]).
+
+test(prospects_ignore_collisions, Ids == [1, 2]) :-
+    in_scene(t_choice, prospects(p3, full, pouring, Ids)).
+test(prospects_of_geometry_are_every_candidate, Ids == [3, 1, 2]) :-
+    in_scene(t_choice, prospects(p3, geometry, pouring, Ids)).
+test(admissible_is_not_acceptable_unchecked, [nondet]) :-
+    in_scene(t_choice, admissible(p3, full, pouring, 1)),
+    \+ in_scene(t_choice, acceptable(p3, full, pouring, 1)).
+test(unchecked_is_the_reason, [nondet, Why == unchecked]) :-
+    in_scene(t_choice, rejected(p3, full, pouring, 1, Why)).
+test(the_knowledge_comes_before_unchecked, [nondet, Why = not_functional_part(_)]) :-
+    in_scene(t_choice, rejected(p3, full, pouring, 3, Why)).
+test(checked_clear_is_ranked_first, Ids == [1, 2]) :-
+    set_free(p3, 1, true, true),
+    in_scene(t_choice, ranked(p3, full, pouring, Ids)).
+test(checked_colliding_is_not_ranked, Ids == [2]) :-
+    set_free(p3, 1, true, false),
+    in_scene(t_choice, ranked(p3, full, pouring, Ids)).
+test(withdrawn_is_no_candidate, Ids == [3, 2]) :-
+    set_free(p3, 3, true, false),
+    withdraw(p3, 1),
+    in_scene(t_choice, ranked(p3, geometry, pouring, Ids)).
+test(set_free_of_an_unknown_candidate, [error(existence_error(candidate, p3/9))]) :-
+    set_free(p3, 9, true, true).
+test(set_free_takes_booleans, [error(type_error(boolean, maybe))]) :-
+    set_free(p3, 1, maybe, true).
+
+:- end_rdf_tests(choice_lazy).

@@ -53,12 +53,16 @@ graph of its scene id (the file's base name).
                 candidate/6,
                 approach/3,
                 part_outward/3,
+                admissible/4,
                 acceptable/4,
                 rejected/5,
+                prospects/4,
                 ranked/4,
                 chosen_grasp/4,
                 through_body/2,
                 add_candidates/2,
+                set_free/4,
+                withdraw/2,
                 drop_plan/1
               ]).
 :- use_module(regrasp, [turn_first/3]).

@@ -61,10 +61,9 @@ def test_mug_for_pouring_is_grasped_by_the_handle(pipelines):
 
 
 def test_the_planner_checks_further_until_the_rules_accept_a_grasp(pipelines):
-    """Collision checks go in score order and stop after a few per part; when the rules accept none of those
-    checked, the next ones are checked, until one is accepted or none is left. With one check per part and score
-    order, the first round looks at two handle candidates at most; both are vetoed (taken for something in the
-    way) if clear, so that round accepts nothing, whatever the sampler drew."""
+    """Collision checks go in the order the rules would rank the candidates, a few at a time, until enough are
+    acceptable. With one check in the first round, the first two clear handle grasps vetoed (taken for something
+    in the way) and the rest checked as needed, the plan still finds handle grasps, and none of the vetoed."""
     import dataclasses
 
     p = pipelines("clutter")
@@ -77,28 +76,48 @@ def test_the_planner_checks_further_until_the_rules_accept_a_grasp(pipelines):
         return []
 
     before = p.planner.settings
-    p.planner.settings = dataclasses.replace(before, free_per_part=1, max_checks_per_part=1)
+    p.planner.settings = dataclasses.replace(before, first_checks=1)
     try:
         plan, _t, _c = p.plan("pouring", "mug0", "full", veto=veto)
     finally:
         p.planner.settings = before
-    assert plan.ranked and {c.part for c in plan.ranked} == {"handle"}
+    assert len(vetoed) == 2 and plan.ranked and {c.part for c in plan.ranked} == {"handle"}
     assert not {c.id for c in plan.ranked} & set(vetoed)
-    checked = plan.candidates - plan.rejected.get("unchecked", 0)
-    assert checked > 2 * 2  # more than the first round's one per score order and part (the mug has two parts)
+    assert all(plan.reasons[i] == "flagged(in the way)" for i in vetoed)
+    checked = plan.candidates - plan.rejected.get("unchecked", 0) - plan.rejected.get("not_functional_part", 0)
+    assert checked > 2
+
+
+@pytest.mark.parametrize("scene, task, obj, method", [("clutter", "pouring", "mug0", "full"),
+                                                      ("clutter", "pouring", "mug0", "geometry"),
+                                                      ("bottle", "pick_and_place", "bottle0", "com")])
+def test_the_best_grasps_are_those_of_checking_every_candidate(pipelines, scene, task, obj, method):
+    """A plan checks only the candidates it needs, in the rules' rank order; its best grasps are still the best
+    acceptable ones of all: the same as those of a plan given every candidate checked."""
+    p = pipelines(scene)
+    lazy, target, checker = p.plan(task, obj, method)
+    every = p.planner.plan(scene, task, target, checker, method, candidates=p.planner.candidates(target, checker),
+                           explain=False)
+    k = p.planner.settings.accepted
+    assert lazy.ranked and [c.id for c in lazy.ranked[:k]] == [c.id for c in every.ranked[:k]]
+    assert lazy.rejected.get("unchecked", 0) > 0 or len(every.ranked) <= k  # it did skip checks
 
 
 def test_plan_settings_that_would_check_nothing_are_refused():
     from affordkb.grasp.planner import PlanSettings
 
-    with pytest.raises(ValueError, match="max_checks_per_part must be at least 1"):
-        PlanSettings(max_checks_per_part=0)
+    with pytest.raises(ValueError, match="first_checks must be at least 1"):
+        PlanSettings(first_checks=0)
+    with pytest.raises(ValueError, match="accepted must be at least 1"):
+        PlanSettings(accepted=0)
 
 
 def test_bottle_full_takes_the_body_near_the_centre_of_mass(pipelines):
     p = pipelines("bottle")
     full, _t, _c = p.plan("pick_and_place", "bottle0", "full")
-    geometry, _t, _c = p.plan("pick_and_place", "bottle0", "geometry")
+    target, checker = _t, _c
+    every = p.planner.candidates(target, checker)  # every candidate checked: each method ranks all it accepts
+    geometry = p.planner.plan("bottle", "pick_and_place", target, checker, "geometry", candidates=every, explain=False)
     assert full.best.part == "body" and full.best.com_distance < 0.03
     assert all(c.part == "body" for c in full.ranked)
     assert "neck" in {c.part for c in geometry.ranked}  # geometry alone may take the neck

@@ -12,11 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import fcl
 import numpy as np
 import trimesh
 
-from affordkb.geometry.bodies import convex
 from affordkb.geometry.hulls import hull_mesh
 
 # Pieces closer than this along a line count as touching (adjacent primitives meet exactly or overlap).
@@ -89,7 +87,7 @@ class ObjectGeometry:
     com: np.ndarray
     pieces: dict[str, list[trimesh.Trimesh]] | None = None
     _planes: tuple | None = field(default=None, init=False, repr=False)
-    _fcl: list[fcl.CollisionObject] | None = field(default=None, init=False, repr=False)
+    _vertices: np.ndarray | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.com = np.asarray(self.com, dtype=float)
@@ -138,18 +136,15 @@ class ObjectGeometry:
 
     @property
     def vertices(self) -> np.ndarray:
-        return np.vstack([m.vertices for _, m in self.all_pieces])
+        """Every piece's vertices (computed once: the pieces do not change; moved() makes a new geometry)."""
+        if self._vertices is None:
+            self._vertices = np.vstack([m.vertices for _, m in self.all_pieces])
+        return self._vertices
 
     @property
     def bounds(self) -> np.ndarray:
         v = self.vertices
         return np.array([v.min(axis=0), v.max(axis=0)])
-
-    def obstacle_pieces(self) -> list[fcl.CollisionObject]:
-        """fcl.Convex objects of every piece (built once)."""
-        if self._fcl is None:
-            self._fcl = [convex(m.vertices) for _, m in self.all_pieces]
-        return self._fcl
 
     def plane(self, index: int) -> tuple[np.ndarray, str]:
         """Outward normal and part name of a face plane returned in a :class:`Span`."""

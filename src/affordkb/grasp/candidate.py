@@ -27,6 +27,8 @@ class GraspCandidate:
         static_free: No hit of the hand at the grasp pose alone (None: not checked).
         collides_with: Names the hand hits ("table" included).
         reason: Why the candidate was chosen or rejected (the plan that ranked it says).
+        seated: The grip site is backed off where the palm would meet the object (sampler.seat); False: still
+            at the contacts' midpoint, as a planner leaves the candidates it never checks.
     """
 
     id: int
@@ -43,6 +45,7 @@ class GraspCandidate:
     static_free: bool | None = None
     collides_with: list[str] = field(default_factory=list)
     reason: str = ""
+    seated: bool = True
 
     @property
     def approach(self) -> np.ndarray:

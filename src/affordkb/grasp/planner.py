@@ -21,11 +21,11 @@ from affordkb.geometry.object_geometry import ObjectGeometry
 from affordkb.grasp.candidate import GraspCandidate
 from affordkb.grasp.collision import CollisionChecker
 from affordkb.grasp.plan import GraspPlan
-from affordkb.grasp.sampler import sample_antipodal
+from affordkb.grasp.sampler import sample_antipodal, seat
 from affordkb.grasp.scores import stability
 from affordkb.kb.engine import PrologEngine
 from affordkb.kb.explain import render_proof, show
-from affordkb.kb.goals import Var, conj, goal
+from affordkb.kb.goals import Var, goal
 from affordkb.kb.namespace import AKB
 from affordkb.kb.params import param
 from affordkb.kb.terms import Term
@@ -47,20 +47,19 @@ class PlanSettings:
     seed: int = 0
     approach_distance: float = 0.10   # m of straight approach checked before the grasp
     lift_height: float = 0.30         # m of straight lift checked after it (DESIGN: lift at least 30 cm)
-    # Collision checks cost about 1 ms each, so they go in score order: per part and per score the methods
-    # rank by (s_geom, s_stable), check the best until `free_per_part` pass or `max_checks_per_part` were
-    # checked. Unchecked candidates are not offered to the rules: each ranks below a checked free one. When the
-    # rules accept none of those checked, the next as many are checked, and so on until one is accepted or
-    # every candidate was checked (GraspPlanner.plan).
-    free_per_part: int = 3
-    max_checks_per_part: int = 400
+    # Collision checks are the expensive step, so a plan checks the candidates the rules would take in the
+    # order they would rank them (choice.pl's prospects/4), `first_checks` at first and twice as many each round
+    # after, until `accepted` are acceptable or none is left: those are then the best acceptable of all.
+    # Five: the executive tries up to five grasps (Executive.execute's attempts).
+    accepted: int = 5
+    first_checks: int = 8
     # Surface points drawn on each part at the least (sampler.py): a perceived part seen from one side (a mug's
     # handle, 2 % of the surface) gets a handful by area alone. 0: by area only, as on the simulator's models.
     min_part_samples: int = 0
 
     def __post_init__(self) -> None:
-        # Zero would check nothing, round after round (GraspPlanner.plan checks further while none is accepted).
-        for name in ("candidates", "approaches", "free_per_part", "max_checks_per_part"):
+        # Zero would check nothing, round after round, or want no grasp at all.
+        for name in ("candidates", "approaches", "accepted", "first_checks"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"PlanSettings.{name} must be at least 1, got {getattr(self, name)!r}")
 
@@ -84,76 +83,68 @@ class GraspPlanner:
 
         Args:
             obstacles: the collision checker holding every other object and the table.
-            candidates: reuse candidates already sampled and checked (the task runs compare methods on
-                the same ones); None samples and checks anew.
+            candidates: reuse candidates already sampled (the task runs compare methods on the same ones);
+                None samples anew. Those not checked yet are checked as this plan needs them (a check's
+                answer is the candidate's and the scene's, whichever plan asks).
             explain: also return the proof of the choice (explain/2) and of the part's role.
             veto: after a replan trigger, the execution monitor's verdict on a candidate (the neighbours it
                 would stop the pick for). A vetoed candidate is not offered to the rules, whatever the
-                method, and its reason is `flagged(Names)`; sampling checks further candidates instead.
+                method, and its reason is `flagged(Names)`; the plan checks further candidates instead.
         """
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r}; methods: {', '.join(METHODS)}")
         if not self.engine.query(goal("task", task), scene=scene, limit=1):
             known = sorted(show(r["T"]) for r in self.engine.query("task(T)", scene=scene))
             raise ValueError(f"unknown task {task!r}; tasks: {', '.join(known)} (or their labels: pouring, ...)")
-        t: dict[str, float] = {}
+        t = {"sample": 0.0, "check": 0.0, "reason": 0.0}
         t0 = time.perf_counter()
-        flagged: dict[int, list[str]] = {}
-        judge = None if veto is None else _recording(veto, flagged)
-        shared = candidates is not None
         if candidates is None:
-            candidates = self.candidates(target, obstacles, judge)
-        elif judge is not None:
-            for c in candidates:  # shared with other plans: judged here, left unchanged
-                if c.static_free:
-                    judge(c)
-        t["sample_score_check"] = (time.perf_counter() - t0) * 1e3
+            candidates = self.sample(target)
+        t["sample"] = (time.perf_counter() - t0) * 1e3
         t1 = time.perf_counter()
         # A task IRI, label or local name, a method such as full-no-com: all atoms (goal() quotes them).
         obj = target.name
         grasp_parts = [show(r["P"]) for r in self.engine.query(goal("grasp_part", task, obj, Var("P")), scene=scene)]
         forbidden = [show(r["P"]) for r in self.engine.query(goal("forbidden_part", task, obj, Var("P")), scene=scene)]
         plan_id = f"plan{next(_plan_ids)}"
-        rounds, extra = 1, 0.0
+        by_id = {c.id: c for c in candidates}
+        flagged: dict[int, list[str]] = {}
+        checking = 0.0
         try:
-            while True:
-                offered = [c for c in candidates if c.id not in flagged]
-                self.engine.call_json("py_add_plan", plan_id, json.dumps(self.facts(target, offered)))
-                ids = self.engine.query(goal("ranked", plan_id, method, task, Var("Ids")), scene=scene).rows[0]["Ids"]
-                # None accepted of those checked: check the next ones in score order (never a shared list's).
-                if ids or shared:
-                    break
-                if all(c.static_free is not None for c in candidates):
-                    break  # every candidate was checked: none is acceptable
+            self._bridge("py_add_plan", plan_id, self.facts_text(target, candidates))
+            if veto is not None:  # candidates checked before this plan: the veto is this plan's
+                self._tell(plan_id, [], self._judge([c for c in candidates if c.static_free], veto, flagged))
+            prospects = self._ids("prospects", plan_id, method, task, scene)
+            ids = self._ids("ranked", plan_id, method, task, scene)
+            todo = [by_id[i] for i in prospects if by_id[i].static_free is None]
+            size = self.settings.first_checks
+            while len(ids) < self.settings.accepted and todo:
+                batch, todo = todo[:size], todo[size:]
+                size *= 2  # a plan that accepts few of those it checks is ranked a few times, not once per few
                 t2 = time.perf_counter()
-                # Twice as many each round: a plan that accepts nothing is ranked a few times, not once per few.
-                rounds *= 2
-                while not self.check(candidates, target, obstacles, judge, rounds):
-                    rounds *= 2  # the next ones in both score orders were checked already: look further
-                extra += time.perf_counter() - t2
-                self.engine.call_json("py_drop_plan", plan_id)
-            anon = Var("_")
-            rejected = Term("rejected", (plan_id, method, task, Var("Id"), Var("Why")))
-            why = self.engine.query(conj(goal("candidate", plan_id, Var("Id"), anon, anon, anon, anon),
-                                         goal("once", rejected)), scene=scene, limit=10_000).rows
+                self.check(batch, target, obstacles)
+                checking += time.perf_counter() - t2
+                vetoed = self._judge([c for c in batch if c.static_free], veto, flagged) if veto is not None else []
+                self._tell(plan_id, batch, vetoed)
+                ids = self._ids("ranked", plan_id, method, task, scene)
+            reasons = {cid: why for why, cids in self._bridge("py_plan_reasons", plan_id, method, task)["reasons"]
+                       for cid in cids}
             explanation = ""
             if ids and explain:
                 chosen = Term("chosen_grasp", (plan_id, method, task, Var("_")))
                 proof = self.engine.query(goal("explain", chosen, Var("P")), scene=scene, limit=1).rows
                 explanation = render_proof(proof[0]["P"]) if proof else ""
-                part = self.part_iri(target.name, by_id_part(candidates, ids[0]))
+                part = self.part_iri(target.name, by_id[ids[0]].part)
                 why_part = self.engine.query(goal("explain", Term("grasp_part", (task, obj, part)), Var("P")),
                                              scene=scene, limit=1).rows
                 if why_part:
                     explanation += "\nand the part is the one the task needs, because\n" + \
                         render_proof(why_part[0]["P"], indent=1)
         finally:
-            self.engine.call_json("py_drop_plan", plan_id)
-        t["sample_score_check"] += extra * 1e3
-        t["reason"] = (time.perf_counter() - t1 - extra) * 1e3
-        by_id = {c.id: c for c in candidates}
-        reasons = {r["Id"]: show(r["Why"]) for r in why}
-        reasons.update({c.id: "unchecked" for c in candidates if c.static_free is None})
+            self._bridge("py_drop_plan", plan_id)
+        t["check"] = checking * 1e3
+        t["reason"] = (time.perf_counter() - t1 - checking) * 1e3
+        t["sample_score_check"] = t["sample"] + t["check"]
         reasons.update({cid: f"flagged({', '.join(names)})" for cid, names in flagged.items()})
         counts: dict[str, int] = {}
         for r in reasons.values():
@@ -164,60 +155,77 @@ class GraspPlanner:
                          candidates=len(candidates), rejected=counts, grasp_parts=grasp_parts,
                          forbidden_parts=forbidden, explanation=explanation, timings=t, reasons=reasons)
 
-    def candidates(self, target: ObjectGeometry, obstacles: CollisionChecker,
-                   veto: Veto | None = None) -> list[GraspCandidate]:
-        """Sample, score (eq. 3) and collision-check candidates over all of the target's parts.
+    def _bridge(self, name: str, *args: str) -> dict:
+        """A bridge.pl call of the plan's; its error (a bug of ours, never the user's input) is raised."""
+        out = self.engine.call_json(name, *args)
+        if not out.get("ok"):
+            raise RuntimeError(f"{name}: {out.get('error', {}).get('message', out)}")
+        return out
 
-        A candidate the `veto` names anything for counts as colliding with those names (it is not one of
-        the `free_per_part`), so that the search goes on past it."""
+    def _ids(self, name: str, plan_id: str, method: str, task: str, scene: str) -> list[int]:
+        """choice.pl's prospects/4 or ranked/4: candidate ids, best first."""
+        return self.engine.query(goal(name, plan_id, method, task, Var("Ids")), scene=scene).rows[0]["Ids"]
+
+    def _tell(self, plan_id: str, checked: list[GraspCandidate], withdrawn: list[int]) -> None:
+        """What the checks found (choice.pl's set_free/4), and the candidates no longer offered (withdraw/2)."""
+        updates = [f"f({c.id},{_bool(c.static_free)},{_bool(c.collision_free)})" for c in checked]
+        updates += [f"w({i})" for i in withdrawn]
+        if updates:
+            self._bridge("py_check_plan", plan_id, "[" + ",".join(updates) + "]")
+
+    @staticmethod
+    def _judge(cands: list[GraspCandidate], veto: Veto, flagged: dict[int, list[str]]) -> list[int]:
+        """The veto on candidates clear at the grasp; the ids it names anything for (noted in `flagged`)."""
+        out = []
+        for c in cands:
+            if c.id not in flagged:
+                names = list(veto(c))
+                if names:
+                    flagged[c.id] = names
+                    out.append(c.id)
+        return out
+
+    def sample(self, target: ObjectGeometry) -> list[GraspCandidate]:
+        """Candidates over all of the target's parts, scored by eq. 3; not seated, not checked (plan does both
+        for those it needs)."""
         s = self.settings
         cands = sample_antipodal(target, n=s.candidates, seed=s.seed, approaches=s.approaches,
-                                 min_part_samples=s.min_part_samples)
+                                 min_part_samples=s.min_part_samples, seated=False)
         stability(cands, target.com, param("lambda_com"))
-        self.check(cands, target, obstacles, veto)
         return cands
 
-    def check(self, cands: list[GraspCandidate], target: ObjectGeometry, obstacles: CollisionChecker,
-              veto: Veto | None = None, rounds: int = 1) -> int:
-        """Collision-check candidates in score order, per part and per score: the best until ``rounds`` times
-        free_per_part are free or ``rounds`` times max_checks_per_part were looked at (those checked before
-        count, and are not checked again). Returns how many it checked now."""
+    def candidates(self, target: ObjectGeometry, obstacles: CollisionChecker) -> list[GraspCandidate]:
+        """Sample, score (eq. 3) and collision-check every candidate over all of the target's parts: plans
+        given these rank every acceptable candidate, not only the best few."""
+        cands = self.sample(target)
+        self.check(cands, target, obstacles)
+        return cands
+
+    def check(self, cands: list[GraspCandidate], target: ObjectGeometry, obstacles: CollisionChecker) -> int:
+        """Seat and collision-check the candidates not checked yet (at the grasp, along the approach and the lift);
+        returns how many it checked."""
         s = self.settings
-        checked = 0
-        for part in sorted({c.part for c in cands}):
-            mine = [c for c in cands if c.part == part]
-            for key in (lambda c: c.s_geom, lambda c: c.s_stable or 0.0):
-                free = 0
-                for n, c in enumerate(sorted(mine, key=key, reverse=True)):
-                    if free >= rounds * s.free_per_part or n >= rounds * s.max_checks_per_part:
-                        break
-                    if c.static_free is None:
-                        checked += 1
-                        hits = obstacles.hits(c, target, approach_distance=s.approach_distance,
-                                              lift_height=s.lift_height, steps=1)
-                        c.static_free = not hits["grasp"]
-                        c.collides_with = sorted({x for names in hits.values() for x in names})
-                        c.collision_free = not c.collides_with
-                        flagged = veto(c) if veto is not None and c.static_free else []
-                        if flagged:
-                            c.collides_with = sorted(set(c.collides_with) | set(flagged))
-                            c.collision_free = False
-                    free += bool(c.collision_free)
-        return checked
+        todo = [c for c in cands if c.static_free is None]
+        seat(target, todo)
+        for c, hits in zip(todo, obstacles.hits_many(todo, target, s.approach_distance, s.lift_height)):
+            c.static_free = not hits["grasp"]
+            c.collides_with = sorted({x for names in hits.values() for x in names})
+            c.collision_free = not c.collides_with
+        return len(todo)
 
-    def facts(self, target: ObjectGeometry, candidates: list[GraspCandidate]) -> dict:
-        """The plan's facts for rules/choice.pl: candidates, approach directions, handles' outward axes."""
-        rows = []
-        for c in candidates:
-            if c.static_free is None:
-                continue  # never checked: cannot pass any method's collision criterion
-            rows.append({"id": c.id, "object": str(AKB[target.name]), "part": self.part_iri(target.name, c.part),
-                         "s_geom": float(c.s_geom), "s_stable": float(c.s_stable or 0.0),
-                         "static_free": c.static_free is True, "path_free": c.collision_free is True,
-                         "approach": [float(x) for x in c.approach]})
-        return {"candidates": rows, "part_outward": self.outward(target)}
+    def facts_text(self, target: ObjectGeometry, candidates: list[GraspCandidate]) -> str:
+        """The plan's facts for rules/choice.pl as bridge.pl's py_add_plan/3 reads them: every candidate with its
+        scores, collision status (unchecked until checked) and approach, and the handles' outward axes."""
+        parts = sorted({c.part for c in candidates} | set(target.parts))
+        index = {p: k for k, p in enumerate(parts)}
+        rows = [_CANDIDATE % (c.id, index[c.part], float(c.s_geom), float(c.s_stable or 0.0), _bool(c.static_free),
+                              _bool(c.collision_free), *c.pose[:3, 2].tolist()) for c in candidates]
+        out = [f"o({index[o['part']]},{','.join(repr(float(x)) for x in o['vector'])})"
+               for o in self.outward(target, parts)]
+        names = ",".join(_atom(self.part_iri(target.name, p)) for p in parts)
+        return f"plan({_atom(str(AKB[target.name]))},[{names}],[{','.join(rows)}],[{','.join(out)}])"
 
-    def outward(self, target: ObjectGeometry) -> list[dict]:
+    def outward(self, target: ObjectGeometry, parts: list[str] | None = None) -> list[dict]:
         """For each part, the horizontal direction from the rest of the object to it (a handle's outward axis)."""
         out = []
         centres = {p: np.asarray(m.vertices).mean(axis=0) for p, m in target.parts.items()}
@@ -229,15 +237,20 @@ class GraspPlanner:
             d[2] = 0.0
             n = float(np.linalg.norm(d))
             if n > 1e-6:
-                out.append({"part": self.part_iri(target.name, p), "vector": [float(x) for x in d / n]})
+                out.append({"part": p, "vector": [float(x) for x in d / n]})
         return out
 
 
-def _recording(veto: Veto, flagged: dict[int, list[str]]) -> Veto:
-    """The veto, noting each candidate it names anything for in `flagged` (id -> names)."""
-    def judge(c: GraspCandidate) -> list[str]:
-        names = list(veto(c))
-        if names:
-            flagged[c.id] = names
-        return names
-    return judge
+# One candidate of py_add_plan/3's text. Nine digits of a score keep its rank (the six candidates of one contact
+# pair tie exactly, as they should); six of an approach are a micro-radian. Fewer digits are less text to read.
+_CANDIDATE = "c(%d,%d,%.9g,%.9g,%s,%s,%.6g,%.6g,%.6g)"
+
+
+def _bool(v: bool | None) -> str:
+    """A collision status as choice.pl's free/2 holds it."""
+    return "unchecked" if v is None else ("true" if v else "false")
+
+
+def _atom(text: str) -> str:
+    """Text as a quoted Prolog atom."""
+    return "'" + text.replace("\\", "\\\\").replace("'", "\\'") + "'"

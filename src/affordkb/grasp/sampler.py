@@ -118,7 +118,7 @@ def _palm_depth(geom: ObjectGeometry, mids: np.ndarray, rots: np.ndarray, widths
 
 def sample_antipodal(geom: ObjectGeometry, part: str | None = None, n: int = 300, seed: int = 0,
                      friction: float = 0.8, approaches: int = 6, hand: PandaHand | None = None,
-                     min_part_samples: int = 0) -> list[GraspCandidate]:
+                     min_part_samples: int = 0, seated: bool = True) -> list[GraspCandidate]:
     """Antipodal grasp candidates on a part (or the whole object), reproducible for a seed.
 
     Args:
@@ -132,6 +132,9 @@ def sample_antipodal(geom: ObjectGeometry, part: str | None = None, n: int = 300
         hand: The hand (default: the Panda hand).
         min_part_samples: Over the whole object, draw at least this many points on each part (see
             :func:`_surface_points`).
+        seated: Back every grip site off where the palm would meet the object (see :func:`seat`). False
+            leaves them at the contacts' midpoint (``seated`` False on each): a planner seats only those it
+            checks, since where the hand sits changes neither the part, the approach nor eq. 3's score.
 
     Returns:
         Candidates with ids 0..N-1, s_geom = 1 - (largest normal angle / cone half-angle). The grip site
@@ -159,16 +162,31 @@ def sample_antipodal(geom: ObjectGeometry, part: str | None = None, n: int = 300
     z = (np.cos(angles)[..., None] * u[:, None, :] + np.sin(angles)[..., None] * v[:, None, :]).reshape(-1, 3)
     xs = np.repeat(x, approaches, axis=0)
     rots = np.stack([xs, np.cross(z, xs), z], axis=2)  # columns: closing, z cross x, approach
-    mids = np.repeat((p + q) / 2, approaches, axis=0)
-    w = np.repeat(widths, approaches)
-    depth = _palm_depth(geom, mids, rots, w, hand)
     poses = np.tile(np.eye(4), (len(rots), 1, 1))
     poses[:, :3, :3] = rots
-    poses[:, :3, 3] = mids - depth[:, None] * z
+    poses[:, :3, 3] = np.repeat((p + q) / 2, approaches, axis=0)
+    contacts = np.stack([p, q], axis=1)
+    normals = np.stack([n_p, n_q], axis=1)
     out = []
     for i in range(len(rots)):
         k = i // approaches
-        out.append(GraspCandidate(id=i, object=geom.name, part=pairs[k][4], pose=poses[i], width=float(w[i]),
-                                  contacts=np.array([p[k], q[k]]), normals=np.array([n_p[k], n_q[k]]),
-                                  s_geom=pairs[k][5]))
+        out.append(GraspCandidate(id=i, object=geom.name, part=pairs[k][4], pose=poses[i], width=float(widths[k]),
+                                  contacts=contacts[k], normals=normals[k], s_geom=pairs[k][5], seated=False))
+    if seated:
+        seat(geom, out, hand)
     return out
+
+
+def seat(geom: ObjectGeometry, candidates: list[GraspCandidate], hand: PandaHand | None = None) -> None:
+    """Back each unseated candidate's grip site off along its approach where the palm would otherwise meet the
+    object (at most ``hand.max_contact_depth``), in place; seated ones are left as they are."""
+    todo = [c for c in candidates if not c.seated]
+    if not todo:
+        return
+    hand = hand or PandaHand.load()
+    rots = np.array([c.pose[:3, :3] for c in todo])
+    mids = np.array([c.midpoint for c in todo])
+    depth = _palm_depth(geom, mids, rots, np.array([c.width for c in todo]), hand)
+    for c, d, m in zip(todo, depth, mids):
+        c.pose[:3, 3] = m - d * c.pose[:3, 2]
+        c.seated = True

@@ -23,8 +23,11 @@ def stability(candidates: Iterable[GraspCandidate], com, lambda_com: float | Non
     lam = param("lambda_com") if lambda_com is None else float(lambda_com)
     com = np.asarray(com, dtype=float)
     out = list(candidates)
-    for c in out:
-        d = float(np.linalg.norm(c.midpoint - com))
-        c.com_distance = d
-        c.s_stable = float(c.s_geom * np.exp(-lam * d * d))
+    if not out:
+        return out
+    d = np.linalg.norm(np.array([c.contacts for c in out]).mean(axis=1) - com, axis=1)  # p(g): contacts' midpoint
+    stable = np.array([c.s_geom for c in out]) * np.exp(-lam * d * d)
+    for c, di, si in zip(out, d.tolist(), stable.tolist()):
+        c.com_distance = di
+        c.s_stable = si
     return out

@@ -5,7 +5,9 @@
             py_replace/3,          % +Graph, +NTriples, -Json
             py_graph_triples/2,    % +Graph, -Json
             py_graphs/1,           % -Json
-            py_add_plan/3,         % +Plan, +FactsJson, -Json
+            py_add_plan/3,         % +Plan, +FactsText, -Json
+            py_check_plan/3,       % +Plan, +UpdateText, -Json
+            py_plan_reasons/4,     % +Plan, +Method, +Task, -Json
             py_drop_plan/2         % +Plan, -Json
           ]).
 /** <module> The bridge between Python and the rules
@@ -34,6 +36,7 @@ those spelled as rdf11 spells the number, and no other): read the value and comp
 :- use_module(library(apply)).
 :- use_module(library(lists)).
 :- use_module(library(yall)).
+:- use_module(library(pairs), [group_pairs_by_key/2]).
 :- use_module(sandbox).
 
 % rdf11's literal operators, to read answers that rules return as rdf11 values.
@@ -338,29 +341,102 @@ py_graphs(Json) :-
     findall(_{graph:G, triples:N}, ( rdf_graph(G), rdf_graph_property(G, triples(N)) ), Gs),
     json_text(_{ok:true, graphs:Gs}, Json).
 
-%!  py_add_plan(+Plan, +FactsJson, -Json) is det.
+%!  py_add_plan(+Plan, +FactsText, -Json) is det.
 %
-%   Assert a grasp plan's candidates for rules/choice.pl from JSON:
-%   `{"candidates": [{"id", "object", "part", "s_geom", "s_stable", "static_free", "path_free",
-%   "approach": [x, y, z]}], "part_outward": [{"part", "vector": [x, y, z]}]}`.
+%   Assert a grasp plan's candidates for rules/choice.pl. FactsText is the planner's own term text (a
+%   plan holds a thousand candidates or more, and SWI-Prolog reads a term twenty times faster than the
+%   same facts as JSON): `plan(Object, Parts, Candidates, Outward)`, Parts a list of part IRIs,
+%   Candidates `c(Id, PartIndex, SGeom, SStable, Static, Path, AX, AY, AZ)` with Static and Path true,
+%   false or unchecked and (AX, AY, AZ) the approach, Outward `o(PartIndex, X, Y, Z)`. Text of another
+%   shape is an error naming it.
 py_add_plan(Plan0, Text, Json) :-
     atom_string(Plan, Plan0),
-    catch(( atom_json_dict(Text, D, [value_string_as(atom)]),
-            foldl(candidate_facts, D.candidates, Facts0, []),
-            maplist(outward_fact, D.get(part_outward, []), Outward),
-            append(Facts0, Outward, Facts),
+    catch(( plan_term(Text, plan(Object, Parts, Cands, Outward)),
+            foldl(candidate_facts(Object, Parts), Cands, Facts0, []),
+            maplist(outward_fact(Parts), Outward, OutFacts),
+            append(Facts0, OutFacts, Facts),
             akb_choice:add_candidates(Plan, Facts),
-            length(D.candidates, N),
+            length(Cands, N),
             Dict = _{ok:true, added:N, removed:0} ),
           E, error_dict(trusted, E, "", Dict)),
     json_text(Dict, Json).
 
-candidate_facts(C, [candidate(C.id, C.object, C.part, s(C.s_geom, C.s_stable), free(C.static_free, C.path_free)),
-                    approach(C.id, v(X, Y, Z)) | T], T) :-
-    C.approach = [X, Y, Z].
+plan_term(Text, Term) :-
+    term_string(Term, Text, [syntax_errors(error), variable_names(Vs)]),
+    (   Vs == [], ground(Term) -> true ; domain_error(ground_plan_term, Text) ),
+    (   Term = plan(O, Ps, Cs, Os), atom(O), is_list(Ps), is_list(Cs), is_list(Os)
+    ->  true
+    ;   domain_error(plan(object, parts, candidates, outward), Term)
+    ).
 
-outward_fact(O, part_outward(O.part, v(X, Y, Z))) :-
-    O.vector = [X, Y, Z].
+candidate_facts(Object, Parts, c(Id, K, G, S, Static, Path, X, Y, Z),
+                [candidate(Id, Object, Part, s(G, S), free(Static, Path)), approach(Id, v(X, Y, Z)) | T], T) :-
+    integer(Id), number(G), number(S), number(X), number(Y), number(Z),
+    free_value(Static), free_value(Path), !,
+    part_at(Parts, K, Part).
+candidate_facts(_, _, C, _, _) :-
+    domain_error(plan_candidate, C).
+
+outward_fact(Parts, o(K, X, Y, Z), part_outward(Part, v(X, Y, Z))) :- !,
+    part_at(Parts, K, Part).
+outward_fact(_, O, _) :-
+    domain_error(plan_outward, O).
+
+free_value(true).
+free_value(false).
+free_value(unchecked).
+
+part_at(Parts, K, Part) :-
+    (   integer(K), nth0(K, Parts, Part0) -> Part = Part0 ; domain_error(part_index, K) ).
+
+%!  py_check_plan(+Plan, +UpdateText, -Json) is det.
+%
+%   The planner checked some of Plan's candidates: UpdateText is the term text of a list of
+%   `f(Id, Static, Path)` (set_free/4) and `w(Id)` (withdraw/2: a candidate no longer offered).
+py_check_plan(Plan0, Text, Json) :-
+    atom_string(Plan, Plan0),
+    catch(( term_string(Updates, Text, [syntax_errors(error)]),
+            must_be(list, Updates),
+            maplist(plan_update(Plan), Updates),
+            length(Updates, N),
+            Dict = _{ok:true, added:N, removed:0} ),
+          E, error_dict(trusted, E, "", Dict)),
+    json_text(Dict, Json).
+
+plan_update(Plan, f(Id, Static, Path)) :- !, akb_choice:set_free(Plan, Id, Static, Path).
+plan_update(Plan, w(Id)) :- !, akb_choice:withdraw(Plan, Id).
+plan_update(_, U) :- domain_error(plan_update, U).
+
+%!  py_plan_reasons(+Plan, +Method, +Task, -Json) is det.
+%
+%   Why Method turns each rejected candidate of Plan down for Task (rejected/5, the first reason), the
+%   candidates grouped by reason, IRIs shortened:
+%   `{"ok":true, "reasons":[["not_functional_part(akb:mug0_body)", [3, 4, ...]], ...]}`.
+py_plan_reasons(Plan0, Method0, Task0, Json) :-
+    maplist([A, S]>>atom_string(A, S), [Plan, Method, Task], [Plan0, Method0, Task0]),
+    catch(( findall(Why-Id, ( akb_choice:candidate(Plan, Id, _, _, _, _),
+                              once(akb_choice:rejected(Plan, Method, Task, Id, Why)) ), Pairs),
+            keysort(Pairs, Sorted),
+            group_pairs_by_key(Sorted, Groups),
+            findall([Text, Ids], ( member(Why-Ids, Groups), reason_text(Why, Text) ), Rows),
+            Dict = _{ok:true, reasons:Rows} ),
+          E, error_dict(trusted, E, "", Dict)),
+    json_text(Dict, Json).
+
+reason_text(Why, Text) :-
+    Why =.. [Name|Args],
+    maplist(reason_arg, Args, Shown),
+    (   Shown == []
+    ->  atom_string(Name, Text)
+    ;   atomic_list_concat(Shown, ', ', Inner),
+        format(string(Text), "~w(~w)", [Name, Inner])
+    ).
+
+reason_arg(IRI, Shown) :-
+    atom(IRI), rdf_global_id(Prefix:Local, IRI), !,
+    format(atom(Shown), "~w:~w", [Prefix, Local]).
+reason_arg(X, Shown) :-
+    format(atom(Shown), "~w", [X]).
 
 %!  py_drop_plan(+Plan, -Json) is det.
 %

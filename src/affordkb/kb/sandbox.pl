@@ -47,7 +47,8 @@ query_module(akb_query).
 %!  entry_point(?PI) is nondet.
 %
 %   PI (Module:Name/Arity) is a read-only entry point of the rules that a sandboxed goal may call.
-%   Not listed: akb_graph:register_kb_graph/1, akb_choice:add_candidates/2 and drop_plan/1 (writes).
+%   Not listed: akb_graph:register_kb_graph/1, akb_choice:add_candidates/2, set_free/4,
+%   withdraw/2 and drop_plan/1 (writes).
 entry_point(akb_graph:triple/3).
 entry_point(akb_graph:in_scene/2).
 entry_point(akb_graph:scene_graph/2).
@@ -81,8 +82,10 @@ entry_point(akb_choice:method/2).
 entry_point(akb_choice:candidate/6).
 entry_point(akb_choice:approach/3).
 entry_point(akb_choice:part_outward/3).
+entry_point(akb_choice:admissible/4).
 entry_point(akb_choice:acceptable/4).
 entry_point(akb_choice:rejected/5).
+entry_point(akb_choice:prospects/4).
 entry_point(akb_choice:ranked/4).
 entry_point(akb_choice:chosen_grasp/4).
 entry_point(akb_choice:through_body/2).
@@ -165,7 +168,7 @@ refused_predicate(Name, "it changes the database") :-
     member(Name, [assert, asserta, assertz, retract, retractall, abolish, erase, recorda, recordz,
                   flag, nb_setval, b_setval, nb_linkval, setarg, nb_setarg, rdf_assert, rdf_retractall,
                   rdf_update, rdf_unload_graph, rdf_load, rdf_transaction, rdf_reset_db, add_candidates,
-                  drop_plan, register_kb_graph]).
+                  set_free, withdraw, drop_plan, register_kb_graph]).
 refused_predicate(Name, "it changes the loaded rules") :-
     member(Name, [consult, ensure_loaded, use_module, load_files, reexport, make, compile_aux_clauses,
                   dynamic, multifile, discontiguous, table]).

@@ -1,0 +1,180 @@
+"""Exact overlap tests of many swept boxes against many convex pieces at once (separating axes, in numpy).
+
+A box swept along a straight line is a zonotope: a centre and four generators (the box's three half edges and
+half the sweep). Two convex solids are apart exactly when their projections on some axis are apart, and for
+a polytope and a zonotope the axes worth trying are finite: the piece's face normals, the zonotope's face
+normals (cross products of two generators) and the cross products of a generator with an edge of the piece.
+Those tests are a few dot products each, so thousands of box-piece pairs cost a few numpy calls instead of
+one fcl object and one Python callback per pair.
+
+A piece with many edge directions (a perceived hull of a hundred points) would need hundreds of edge axes per
+pair; for those, the pairs the face axes do not separate go to fcl's GJK instead (:func:`overlaps`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import fcl
+import numpy as np
+
+from affordkb.geometry.bodies import convex
+from affordkb.geometry.hulls import solid_hull
+from affordkb.geometry.sweeps import sweep
+
+# Projections closer than this (m) count as touching: touching is a hit, as a contact would be.
+TOUCH = 1e-9
+# A cross product shorter than this (of unit vectors) is two parallel directions: no axis of its own.
+PARALLEL = 1e-9
+# Pieces with more edge directions than this have their last test done by fcl (see the module's note).
+MAX_EDGE_AXES = 24
+# Box-piece pairs per numpy batch: bounds the memory of the vertex projections.
+CHUNK = 4096
+
+
+@dataclass
+class Pieces:
+    """Convex pieces ready for batched tests: each padded to the most vertices, faces and edges of any piece
+    by repeating its first (a repeated vertex or axis changes no projection)."""
+
+    owner: np.ndarray   # (J,) index of the object each piece is of
+    lo: np.ndarray      # (J, 3) bounding box
+    hi: np.ndarray
+    verts: np.ndarray   # (J, V, 3) hull vertices
+    normals: np.ndarray  # (J, F, 3) outward face normals
+    dmax: np.ndarray    # (J, F) the face planes' offsets (the largest projection on each normal)
+    dmin: np.ndarray    # (J, F) the smallest projection on each normal
+    edges: np.ndarray   # (J, E, 3) edge directions (pieces with few of them)
+    few_edges: np.ndarray  # (J,) True: the edge axes are tested here; False: by fcl
+    shape: np.ndarray   # (J,) index of the piece's (vertices, edges) counts: pairs are tested by shape, unpadded
+    shapes: list[tuple[int, int]]
+    hulls: list[np.ndarray]
+    _fcl: dict[int, fcl.CollisionObject] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.owner)
+
+    def fcl_object(self, j: int) -> fcl.CollisionObject:
+        if j not in self._fcl:
+            self._fcl[j] = convex(self.hulls[j])
+        return self._fcl[j]
+
+
+def pieces(vertex_sets: list[np.ndarray], owners: list[int]) -> Pieces:
+    """Pieces of the convex hulls of vertex sets (solid_hull's: a flat set is given a thickness, as fcl's are)."""
+    hulls, normals, dmax, dmin, edges = [], [], [], [], []
+    for v in vertex_sets:
+        pts, h = solid_hull(v)
+        hull = pts[h.vertices]
+        n, d = _faces(h.equations)
+        hulls.append(hull)
+        normals.append(n)
+        dmax.append(d)
+        dmin.append((hull @ n.T).min(axis=0))
+        edges.append(_edge_directions(pts, h))
+    if not hulls:
+        z3 = np.zeros((0, 1, 3))
+        return Pieces(np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)), z3, z3, np.zeros((0, 1)),
+                      np.zeros((0, 1)), z3, np.zeros(0, bool), np.zeros(0, int), [], [])
+    few = np.array([len(e) <= MAX_EDGE_AXES for e in edges])
+    edges = [e if f else e[:1] for e, f in zip(edges, few)]
+    counts = [(len(h), len(e)) for h, e in zip(hulls, edges)]
+    shapes = sorted(set(counts))
+    return Pieces(np.asarray(owners, dtype=int), np.array([h.min(axis=0) for h in hulls]),
+                  np.array([h.max(axis=0) for h in hulls]), _pad(hulls), _pad(normals), _pad(dmax), _pad(dmin),
+                  _pad(edges), few, np.array([shapes.index(c) for c in counts]), shapes, hulls)
+
+
+def _faces(equations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct face planes (a flat face is several triangles): unit outward normals and offsets."""
+    eq = equations[np.unique(np.round(equations, 9), axis=0, return_index=True)[1]]
+    return eq[:, :3], -eq[:, 3]
+
+
+def _edge_directions(pts: np.ndarray, hull) -> np.ndarray:
+    """Directions of the hull's true edges (between two facets that are not coplanar), one per parallel set."""
+    dirs = []
+    for i, simplex in enumerate(hull.simplices):
+        for k in range(3):
+            nb = hull.neighbors[i, k]
+            if nb < i or hull.equations[i, :3] @ hull.equations[nb, :3] > 1.0 - 1e-9:
+                continue  # seen from the other side, or a diagonal inside a flat face
+            a, b = (simplex[m] for m in range(3) if m != k)
+            d = pts[a] - pts[b]
+            dirs.append(d / np.linalg.norm(d))
+    if not dirs:
+        return np.eye(3)
+    d = np.array(dirs)
+    d *= np.where(d[np.arange(len(d)), np.abs(d).argmax(axis=1)] < 0, -1.0, 1.0)[:, None]  # one sign per line
+    return d[np.unique(np.round(d, 9), axis=0, return_index=True)[1]]
+
+
+def _pad(arrays: list[np.ndarray]) -> np.ndarray:
+    n = max(len(a) for a in arrays)
+    return np.array([np.concatenate([a, np.repeat(a[:1], n - len(a), axis=0)]) for a in arrays])
+
+
+def aabb(centres: np.ndarray, gens: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding boxes of zonotopes: centres (H, 3), generators (H, G, 3)."""
+    r = np.abs(gens).sum(axis=1)
+    return centres - r, centres + r
+
+
+def overlaps(centres: np.ndarray, gens: np.ndarray, p: Pieces, h: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """For pairs (zonotope h[k], piece j[k]): True where they overlap or touch. Exact: separating axes for every
+    pair, and fcl's GJK for what the face axes leave of pieces with many edges."""
+    out = np.zeros(len(h), dtype=bool)
+    for s in range(0, len(h), CHUNK):
+        out[s:s + CHUNK] = _overlaps(centres, gens, p, h[s:s + CHUNK], j[s:s + CHUNK])
+    return out
+
+
+def _overlaps(centres, gens, p: Pieces, h, j) -> np.ndarray:
+    c, g = centres[h], gens[h]
+    # The piece's face normals: its extent on each is known.
+    nt = p.normals[j].transpose(0, 2, 1)
+    zc = (c[:, None, :] @ nt)[:, 0]
+    zr = np.abs(g @ nt).sum(axis=1)
+    apart = ((zc - zr > p.dmax[j] + TOUCH) | (zc + zr < p.dmin[j] - TOUCH)).any(axis=1)
+    pairs = [(x, y) for x in range(g.shape[1]) for y in range(x + 1, g.shape[1])]
+    for k, (nv, ne) in enumerate(p.shapes):  # pieces of one shape together, without their padding
+        mine = p.shape[j] == k
+        # The zonotope's face normals: cross products of two of its generators.
+        live = np.flatnonzero(mine & ~apart)
+        if len(live):
+            gl = g[live]
+            a = np.stack([np.cross(gl[:, x], gl[:, y]) for x, y in pairs], axis=1)
+            apart[live] = _apart_on(c[live], gl, p.verts[j[live], :nv], a)
+        # The cross products of a generator and an edge of the piece.
+        live = np.flatnonzero(mine & ~apart & p.few_edges[j])
+        if len(live):
+            gl, e = g[live], p.edges[j[live], :ne]
+            ax = np.cross(gl[:, :, None, :], e[:, None, :, :]).reshape(len(live), -1, 3)
+            apart[live] = _apart_on(c[live], gl, p.verts[j[live], :nv], ax)
+    hit = ~apart
+    # What the face axes could not separate from a piece with many edges: fcl decides.
+    for k in np.flatnonzero(hit & ~p.few_edges[j]):
+        hit[k] = _fcl_hits(c[k], g[k], p.fcl_object(int(j[k])))
+    return hit
+
+
+def _apart_on(c, g, v, axes) -> np.ndarray:
+    """(M,) True where some axis of each pair separates the zonotope (c, g) from the vertices v."""
+    if not len(c):
+        return np.zeros(0, dtype=bool)
+    length = np.linalg.norm(axes, axis=2, keepdims=True)
+    scale = np.linalg.norm(g, axis=2).max(axis=1)[:, None, None] ** 2 + 1e-30
+    axes = np.where(length > PARALLEL * scale, axes / np.maximum(length, 1e-300), 0.0)
+    proj = axes @ v.transpose(0, 2, 1)  # (M, A, V): batched matrix products, reduced along the last axis
+    zc = (axes @ c[:, :, None])[:, :, 0]
+    zr = np.abs(axes @ g.transpose(0, 2, 1)).sum(axis=2)
+    return ((zc - zr > proj.max(axis=2) + TOUCH) | (zc + zr < proj.min(axis=2) - TOUCH)).any(axis=1)
+
+
+def _fcl_hits(c: np.ndarray, g: np.ndarray, piece: fcl.CollisionObject) -> bool:
+    """fcl's answer for one swept box (centre, generators: three half edges, then half the sweep)."""
+    corner0 = c - g[3] - g[0] - g[1] - g[2]
+    corners = np.array([corner0 + 2 * (i * g[0] + jj * g[1] + k * g[2])
+                        for i in (0, 1) for jj in (0, 1) for k in (0, 1)])
+    box = sweep(corners, 2 * g[3])
+    return fcl.collide(box, piece, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
