@@ -6,6 +6,7 @@
             admissible/4,          % +Plan, +Method, +Task, ?Id
             acceptable/4,          % +Plan, +Method, +Task, ?Id
             rejected/5,            % +Plan, +Method, +Task, ?Id, -Why
+            part_rejected/6,       % +Plan, +Method, +Task, +Object, +Part, -Why
             prospects/4,           % +Plan, +Method, +Task, -Ids
             ranked/4,              % +Plan, +Method, +Task, -Ids
             chosen_grasp/4,        % +Plan, +Method, +Task, -Id
@@ -49,7 +50,7 @@ path. The methods and their criteria are data, kb/methods.json, which the Python
               ]).
 :- use_module(params, [param/2]).
 
-:- dynamic candidate/6, approach/3, part_outward/3, verdict/5, is_handle/3.
+:- dynamic candidate/6, approach/3, part_outward/3, verdict/5, is_handle/3, plan_param/3.
 
 %!  candidate(?Plan, ?Id, ?Object, ?Part, ?Scores, ?Free) is nondet.
 %
@@ -168,12 +169,25 @@ rejected(Plan, Method, Task, Id, Why) :-
         Why = collides(path)
     ).
 
-knowledge_rejects(Plan, Task, _Id, Object, Part, forbidden_part(Part)) :-
-    part_verdict(Plan, Task, Object, Part, forbidden), !.
-knowledge_rejects(Plan, Task, _Id, Object, Part, not_functional_part(Part)) :-
-    part_verdict(Plan, Task, Object, Part, other), !.
+knowledge_rejects(Plan, Task, _Id, Object, Part, Why) :-
+    part_knowledge_rejects(Plan, Task, Object, Part, Why), !.
 knowledge_rejects(Plan, _Task, Id, _Object, Part, through_body(Part)) :-
     through_body(Plan, Id).
+
+%!  part_rejected(+Plan, +Method, +Task, +Object, +Part, -Why) is semidet.
+%
+%   Method turns every grasp of Part of Object down for Task, whatever its pose: Why is
+%   forbidden_part(Part) or not_functional_part(Part), as rejected/5 gives it. The planner asks it of
+%   each part first and offers only the other parts' candidates: of a mug for pouring, the handle's.
+part_rejected(Plan, Method, Task, Object, Part, Why) :-
+    method(Method, Criteria),
+    memberchk(knowledge, Criteria),
+    part_knowledge_rejects(Plan, Task, Object, Part, Why).
+
+part_knowledge_rejects(Plan, Task, Object, Part, forbidden_part(Part)) :-
+    part_verdict(Plan, Task, Object, Part, forbidden), !.
+part_knowledge_rejects(Plan, Task, Object, Part, not_functional_part(Part)) :-
+    part_verdict(Plan, Task, Object, Part, other).
 
 %!  through_body(+Plan, ?Id) is nondet.
 %
@@ -184,8 +198,16 @@ through_body(Plan, Id) :-
     handle(Plan, Part),
     part_outward(Plan, Part, v(OX, OY, OZ)),
     approach(Plan, Id, v(AX, AY, AZ)),
-    param(handle_approach_limit, Limit),
+    approach_limit(Plan, Limit),
     AX*OX + AY*OY + AZ*OZ > Limit.
+
+%   approach_limit(+Plan, -Limit): handle_approach_limit, read once per plan (it is asked per candidate).
+approach_limit(Plan, Limit) :-
+    plan_param(Plan, handle_approach_limit, L0), !,
+    Limit = L0.
+approach_limit(Plan, Limit) :-
+    param(handle_approach_limit, Limit),
+    assertz(plan_param(Plan, handle_approach_limit, Limit)).
 
 %   handle(+Plan, +Part): Part is a handle; asked once per part and plan, as part_verdict/5 is.
 handle(Plan, Part) :-
@@ -267,4 +289,5 @@ drop_plan(Plan) :-
     retractall(approach(Plan, _, _)),
     retractall(part_outward(Plan, _, _)),
     retractall(verdict(Plan, _, _, _, _)),
-    retractall(is_handle(Plan, _, _)).
+    retractall(is_handle(Plan, _, _)),
+    retractall(plan_param(Plan, _, _)).

@@ -10,6 +10,7 @@
                 admissible/4,
                 acceptable/4,
                 rejected/5,
+                part_rejected/6,
                 prospects/4,
                 ranked/4,
                 chosen_grasp/4,
@@ -138,6 +139,18 @@ test(checked_clear_is_ranked_first, Ids == [1, 2]) :-
 test(checked_colliding_is_not_ranked, Ids == [2]) :-
     set_free(p3, 1, true, false),
     in_scene(t_choice, ranked(p3, full, pouring, Ids)).
+test(a_part_the_task_does_not_need, [Why == not_functional_part(akb:mug0_body)]) :-
+    rdf_global_term(part_rejected(p3, full, pouring, akb:mug0, akb:mug0_body, Why0), G),
+    in_scene(t_choice, G), rdf_global_term(Why, Why0).
+test(the_functional_part_is_not_rejected_whole, [fail]) :-
+    rdf_global_term(part_rejected(p3, full, pouring, akb:mug0, akb:mug0_handle, _), G),
+    in_scene(t_choice, G).
+test(geometry_rejects_no_part_whole, [fail]) :-
+    rdf_global_term(part_rejected(p3, geometry, cutting, akb:knife0, akb:knife0_blade, _), G),
+    in_scene(t_choice, G).
+test(the_blade_is_rejected_whole_for_cutting, [Why == forbidden_part(akb:knife0_blade)]) :-
+    rdf_global_term(part_rejected(p3, full, cutting, akb:knife0, akb:knife0_blade, Why0), G),
+    in_scene(t_choice, G), rdf_global_term(Why, Why0).
 test(withdrawn_is_no_candidate, Ids == [3, 2]) :-
     set_free(p3, 3, true, false),
     withdraw(p3, 1),

@@ -56,6 +56,7 @@ graph of its scene id (the file's base name).
                 admissible/4,
                 acceptable/4,
                 rejected/5,
+                part_rejected/6,
                 prospects/4,
                 ranked/4,
                 chosen_grasp/4,

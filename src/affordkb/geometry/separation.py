@@ -124,33 +124,46 @@ def overlaps(centres: np.ndarray, gens: np.ndarray, p: Pieces, h: np.ndarray, j:
     """For pairs (zonotope h[k], piece j[k]): True where they overlap or touch. Exact: separating axes for every
     pair, and fcl's GJK for what the face axes leave of pieces with many edges."""
     out = np.zeros(len(h), dtype=bool)
+    faces = _zonotope_faces(gens)
     for s in range(0, len(h), CHUNK):
-        out[s:s + CHUNK] = _overlaps(centres, gens, p, h[s:s + CHUNK], j[s:s + CHUNK])
+        out[s:s + CHUNK] = _overlaps(centres, gens, faces, p, h[s:s + CHUNK], j[s:s + CHUNK])
     return out
 
 
-def _overlaps(centres, gens, p: Pieces, h, j) -> np.ndarray:
+def _zonotope_faces(gens: np.ndarray) -> np.ndarray:
+    """(H, 6, 3) each zonotope's face normals, cross products of two of its generators (unit; zero where the
+    two are parallel, as a box standing still has no sweep: an axis of zeros separates nothing)."""
+    g = gens
+    pairs = [(x, y) for x in range(g.shape[1]) for y in range(x + 1, g.shape[1])]
+    return _unit(np.stack([np.cross(g[:, x], g[:, y]) for x, y in pairs], axis=1), g)
+
+
+def _unit(axes: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """Axes (M, A, 3) scaled to unit length, those shorter than PARALLEL times the generators' scale zeroed."""
+    length = np.linalg.norm(axes, axis=2, keepdims=True)
+    scale = np.linalg.norm(g, axis=2).max(axis=1)[:, None, None] ** 2 + 1e-30
+    return np.where(length > PARALLEL * scale, axes / np.maximum(length, 1e-300), 0.0)
+
+
+def _overlaps(centres, gens, faces, p: Pieces, h, j) -> np.ndarray:
     c, g = centres[h], gens[h]
     # The piece's face normals: its extent on each is known.
     nt = p.normals[j].transpose(0, 2, 1)
     zc = (c[:, None, :] @ nt)[:, 0]
     zr = np.abs(g @ nt).sum(axis=1)
     apart = ((zc - zr > p.dmax[j] + TOUCH) | (zc + zr < p.dmin[j] - TOUCH)).any(axis=1)
-    pairs = [(x, y) for x in range(g.shape[1]) for y in range(x + 1, g.shape[1])]
     for k, (nv, ne) in enumerate(p.shapes):  # pieces of one shape together, without their padding
         mine = p.shape[j] == k
-        # The zonotope's face normals: cross products of two of its generators.
+        # The zonotope's face normals.
         live = np.flatnonzero(mine & ~apart)
         if len(live):
-            gl = g[live]
-            a = np.stack([np.cross(gl[:, x], gl[:, y]) for x, y in pairs], axis=1)
-            apart[live] = _apart_on(c[live], gl, p.verts[j[live], :nv], a)
+            apart[live] = _apart_on(c[live], g[live], p.verts[j[live], :nv], faces[h[live]])
         # The cross products of a generator and an edge of the piece.
         live = np.flatnonzero(mine & ~apart & p.few_edges[j])
         if len(live):
             gl, e = g[live], p.edges[j[live], :ne]
             ax = np.cross(gl[:, :, None, :], e[:, None, :, :]).reshape(len(live), -1, 3)
-            apart[live] = _apart_on(c[live], gl, p.verts[j[live], :nv], ax)
+            apart[live] = _apart_on(c[live], gl, p.verts[j[live], :nv], _unit(ax, gl))
     hit = ~apart
     # What the face axes could not separate from a piece with many edges: fcl decides.
     for k in np.flatnonzero(hit & ~p.few_edges[j]):
@@ -159,12 +172,8 @@ def _overlaps(centres, gens, p: Pieces, h, j) -> np.ndarray:
 
 
 def _apart_on(c, g, v, axes) -> np.ndarray:
-    """(M,) True where some axis of each pair separates the zonotope (c, g) from the vertices v."""
-    if not len(c):
-        return np.zeros(0, dtype=bool)
-    length = np.linalg.norm(axes, axis=2, keepdims=True)
-    scale = np.linalg.norm(g, axis=2).max(axis=1)[:, None, None] ** 2 + 1e-30
-    axes = np.where(length > PARALLEL * scale, axes / np.maximum(length, 1e-300), 0.0)
+    """(M,) True where some of the (unit or zero) axes of each pair separates the zonotope (c, g) from the
+    vertices v."""
     proj = axes @ v.transpose(0, 2, 1)  # (M, A, V): batched matrix products, reduced along the last axis
     zc = (axes @ c[:, :, None])[:, :, 0]
     zr = np.abs(axes @ g.transpose(0, 2, 1)).sum(axis=2)

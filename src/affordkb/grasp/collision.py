@@ -141,14 +141,17 @@ class CollisionChecker:
                                     (self._target_pieces(target), (phase != 2) & ~pad, [target.name])):
             if not len(pieces):
                 continue
-            near = np.all((lo[:, None, :] <= pieces.hi[None]) & (hi[:, None, :] >= pieces.lo[None]), axis=2)
-            near &= rows[:, None]
+            near = rows[:, None] & np.ones(len(pieces), bool)
+            for k in range(3):  # one axis at a time: a reduction over a last axis of three is slow
+                near &= (lo[:, None, k] <= pieces.hi[None, :, k]) & (hi[:, None, k] >= pieces.lo[None, :, k])
             if names is self._names and skip >= 0:
                 near[:, pieces.owner == skip] = False  # the target is checked as the target, below
             h, j = np.nonzero(near)
             found = separation.overlaps(centres, gens, pieces, h, j)
             h, j = h[found], j[found]
-            for i, ph, k in np.unique(np.column_stack([cand[h], phase[h], pieces.owner[j]]), axis=0):
+            n_owners = int(pieces.owner.max()) + 1
+            for key in np.unique((cand[h] * len(PHASES) + phase[h]) * n_owners + pieces.owner[j]).tolist():
+                (i, ph), k = divmod(key // n_owners, len(PHASES)), key % n_owners
                 hit[i][PHASES[ph]].add(names[k])
         return [{ph: sorted(names) for ph, names in d.items()} for d in hit]
 

@@ -111,9 +111,12 @@ class GraspPlanner:
         flagged: dict[int, list[str]] = {}
         checking = 0.0
         try:
-            self._bridge("py_add_plan", plan_id, self.facts_text(target, candidates))
+            # Parts the method turns down whole (a mug's body, for pouring) are told once, not candidate by candidate.
+            whole = self._parts_rejected(plan_id, method, task, target, candidates, scene)
+            offered = [c for c in candidates if c.part not in whole]
+            self._bridge("py_add_plan", plan_id, self.facts_text(target, offered))
             if veto is not None:  # candidates checked before this plan: the veto is this plan's
-                self._tell(plan_id, [], self._judge([c for c in candidates if c.static_free], veto, flagged))
+                self._tell(plan_id, [], self._judge([c for c in offered if c.static_free], veto, flagged))
             prospects = self._ids("prospects", plan_id, method, task, scene)
             ids = self._ids("ranked", plan_id, method, task, scene)
             todo = [by_id[i] for i in prospects if by_id[i].static_free is None]
@@ -127,8 +130,9 @@ class GraspPlanner:
                 vetoed = self._judge([c for c in batch if c.static_free], veto, flagged) if veto is not None else []
                 self._tell(plan_id, batch, vetoed)
                 ids = self._ids("ranked", plan_id, method, task, scene)
-            reasons = {cid: why for why, cids in self._bridge("py_plan_reasons", plan_id, method, task)["reasons"]
-                       for cid in cids}
+            reasons = {c.id: whole[c.part] for c in candidates if c.part in whole}
+            reasons.update({cid: why for why, cids in self._bridge("py_plan_reasons", plan_id, method, task)["reasons"]
+                            for cid in cids})
             explanation = ""
             if ids and explain:
                 chosen = Term("chosen_grasp", (plan_id, method, task, Var("_")))
@@ -160,6 +164,17 @@ class GraspPlanner:
         out = self.engine.call_json(name, *args)
         if not out.get("ok"):
             raise RuntimeError(f"{name}: {out.get('error', {}).get('message', out)}")
+        return out
+
+    def _parts_rejected(self, plan_id: str, method: str, task: str, target: ObjectGeometry,
+                        candidates: list[GraspCandidate], scene: str) -> dict[str, str]:
+        """choice.pl's part_rejected/6: part -> why the method turns down every grasp of it (the others absent)."""
+        out = {}
+        for part in sorted({c.part for c in candidates}):
+            rows = self.engine.query(goal("part_rejected", plan_id, method, task, str(AKB[target.name]),
+                                          self.part_iri(target.name, part), Var("Why")), scene=scene, limit=1).rows
+            if rows:
+                out[part] = show(rows[0]["Why"])
         return out
 
     def _ids(self, name: str, plan_id: str, method: str, task: str, scene: str) -> list[int]:

@@ -85,6 +85,7 @@ entry_point(akb_choice:part_outward/3).
 entry_point(akb_choice:admissible/4).
 entry_point(akb_choice:acceptable/4).
 entry_point(akb_choice:rejected/5).
+entry_point(akb_choice:part_rejected/6).
 entry_point(akb_choice:prospects/4).
 entry_point(akb_choice:ranked/4).
 entry_point(akb_choice:chosen_grasp/4).
