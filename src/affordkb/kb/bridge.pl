@@ -253,8 +253,35 @@ translated(E, Msg) :-
             split_string(Msg0, "", "\n ", [Msg]) ),
           _, format(string(Msg), "~q", [E])).
 
+%   json_text(+Dict, -Json): Dict as compact JSON text, what json_write_dict/3 with width(0) writes (numbers,
+%   true/false/null, atoms and strings as JSON strings, lists, dicts) without its layout machinery, which took
+%   half of a short query's time in Prolog. Strings go through library(http/json)'s own escaping (C).
 json_text(Dict, Json) :-
-    with_output_to(string(Json), json_write_dict(current_output, Dict, [width(0)])).
+    with_output_to(string(Json), ( current_output(Out), json_out(Dict, Out) )).
+
+json_out(N, Out) :- number(N), !,
+    (   integer(N) -> write(Out, N) ; float(N) -> write(Out, N) ; F is float(N), write(Out, F) ).
+json_out(true, Out) :- !, write(Out, true).
+json_out(false, Out) :- !, write(Out, false).
+json_out(null, Out) :- !, write(Out, null).
+json_out(S, Out) :- ( atom(S) ; string(S) ), !, json:json_write_string(Out, S).
+json_out(L, Out) :- is_list(L), !, write(Out, '['), json_items(L, Out), write(Out, ']').
+json_out(D, Out) :- is_dict(D), !,
+    dict_pairs(D, _, Pairs), write(Out, '{'), json_pairs(Pairs, Out), write(Out, '}').
+json_out(X, _) :- type_error(json_term, X).
+
+json_items([], _).
+json_items([X|Xs], Out) :- json_out(X, Out), json_more_items(Xs, Out).
+json_more_items([], _).
+json_more_items([X|Xs], Out) :- write(Out, ','), json_out(X, Out), json_more_items(Xs, Out).
+
+json_pairs([], _).
+json_pairs([K-V|Ps], Out) :- json_pair(K, V, Out), json_more_pairs(Ps, Out).
+json_more_pairs([], _).
+json_more_pairs([K-V|Ps], Out) :- write(Out, ','), json_pair(K, V, Out), json_more_pairs(Ps, Out).
+json_pair(K, V, Out) :-
+    (   atom(K) -> json:json_write_string(Out, K) ; format(Out, '"~w"', [K]) ),
+    write(Out, ':'), json_out(V, Out).
 
 %!  py_apply(+Graph, +AddNTriples, +DelNTriples, -Json) is det.
 %

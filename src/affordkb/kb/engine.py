@@ -88,6 +88,7 @@ class PrologEngine:
         from pyswip import core
 
         self._c = core
+        self._predicates: dict[tuple[str, str, int], Any] = {}
         # pyswip's exit handler runs PL_cleanup, which cannot stop SWI-Prolog's own helper threads (gc,
         # the alarm scheduler of call_with_time_limit/2) and warns. The process is ending: the OS frees it.
         atexit.unregister(core.cleanupProlog)
@@ -115,7 +116,10 @@ class PrologEngine:
             for i, a in enumerate(args):
                 b = a.encode("utf-8")
                 c.PL_put_chars(refs + i, c.PL_STRING | c.REP_UTF8, len(b), b)  # a length: NUL is data
-            pred = c.PL_predicate(name.encode(), arity, module.encode())
+            key = (module, name, arity)
+            pred = self._predicates.get(key)
+            if pred is None:  # a predicate handle stays valid for the process: look each up once
+                pred = self._predicates[key] = c.PL_predicate(name.encode(), arity, module.encode())
             qid = c.PL_open_query(None, c.PL_Q_NODEBUG | c.PL_Q_CATCH_EXCEPTION, pred, refs)
             try:
                 ok = c.PL_next_solution(qid)
@@ -128,7 +132,7 @@ class PrologEngine:
                     return None
                 s = c_char_p()
                 flags = c.CVT_ATOM | c.CVT_STRING | c.REP_UTF8 | c.BUF_STACK
-                if not c.PL_get_chars(refs + len(args), byref(s), flags):
+                if not c._lib.PL_get_chars(refs + len(args), byref(s), flags):  # pyswip's wrapper costs ~10 us
                     raise KBError(f"Prolog {module}:{name}/{arity} returned a non-text answer")
                 return s.value.decode("utf-8")
             finally:
