@@ -26,7 +26,10 @@ Affordances may be named by IRI, local name or label: `grasp` denotes akb:Graspa
 affordance(XName, AName) :-
     resolve(XName, X),
     resolve_individual(AName, akb:'Affordance', A),
-    distinct(X-A, affords(X, A)).
+    (   ground(X-A)   % a check: the first proof is the only answer
+    ->  once(affords(X, A))
+    ;   distinct(X-A, affords(X, A))
+    ).
 
 affords(X, A) :-
     triple(X, akb:affords, A).

@@ -78,12 +78,17 @@ in_scene(Scene, Goal) :-
 %
 %   A triple of the active scope. Literals come back as rdf11 values (0.85^^xsd:double). Goals read
 %   from text may write `akb:mass`: prefixed names are expanded at run time too.
+%   In a scene this is rdf11's rdf/4 on the scene's graph, then on each knowledge graph, with rdf11's
+%   conversion of the object done once around them rather than once per graph (six graphs: it was most
+%   of a rule's time).
 triple(S0, P0, O0) :-
     expand_class(S0, S), expand_class(P0, P), expand_class(O0, O),
     (   nb_current(akb_scene, G), atom(G)
-    ->  (   rdf(S, P, O, G)
-        ;   kb_graph(K), rdf(S, P, O, K)
-        )
+    ->  rdf11:pre_object(O, O1, S, P),
+        (   rdf_db:rdf(S, P, O1, G)
+        ;   kb_graph(K), rdf_db:rdf(S, P, O1, K)
+        ),
+        rdf11:post_object(O, O1)
     ;   rdf(S, P, O)
     ).
 
@@ -121,8 +126,10 @@ resolve(Name, IRI) :-
     (   sub_atom(Name, 0, _, _, '_:')
     ->  IRI = Name
     ;   sub_atom(Name, B, _, A, ':')
-    ->  sub_atom(Name, 0, B, _, Prefix),
-        (   rdf_current_prefix(Prefix, Base)
+    ->  (   sub_atom(Name, B, 3, _, '://')   % a scheme's colon (no local name starts with /): a full IRI
+        ->  IRI = Name
+        ;   sub_atom(Name, 0, B, _, Prefix),
+            rdf_current_prefix(Prefix, Base)
         ->  sub_atom(Name, _, A, 0, Local), atom_concat(Base, Local, IRI)
         ;   IRI = Name
         )

@@ -33,7 +33,10 @@ object(Name) :-
 has_part(ObjName, PartName) :-
     resolve(ObjName, O),
     resolve(PartName, P),
-    distinct(O-P, ( triple(O, akb:hasPart, P) ; triple(P, akb:partOf, O) )).
+    (   ground(O-P)   % a check: the first proof is the only answer (distinct/2's set costs more than the proof)
+    ->  once(( triple(O, akb:hasPart, P) ; triple(P, akb:partOf, O) ))
+    ;   distinct(O-P, ( triple(O, akb:hasPart, P) ; triple(P, akb:partOf, O) ))
+    ).
 
 %!  category(?Object, ?Category) is nondet.
 %
