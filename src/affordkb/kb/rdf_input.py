@@ -148,10 +148,18 @@ def _ntriples(source: str, path: str | Path | None, data: str | None) -> list[Tr
     """pyoxigraph's N-Triples parser (linear), its terms made into rdflib's exactly as rdflib's parser makes them:
     a blank node label stands for one new node per document, "x"^^xsd:string is the plain "x"."""
     bnodes: dict[str, BNode] = {}
+    iris: dict[str, URIRef] = {}  # an IRI recurs (predicates, classes, subjects): make each rdflib term once
+    xsd_string = str(XSD.string)
+
+    def iri(value: str) -> URIRef:
+        u = iris.get(value)
+        if u is None:
+            u = iris[value] = URIRef(value)
+        return u
 
     def term(t: Any) -> Any:
         if isinstance(t, ox.NamedNode):
-            return URIRef(t.value)
+            return iri(t.value)
         if isinstance(t, ox.BlankNode):
             return bnodes.setdefault(t.value, BNode())
         if isinstance(t, ox.Literal):
@@ -160,9 +168,10 @@ def _ntriples(source: str, path: str | Path | None, data: str | None) -> list[Tr
                                 "strings (RDF 1.2) are not supported")
             if t.language:
                 return Literal(t.value, lang=t.language)
-            if t.datatype.value == str(XSD.string):
+            dt = t.datatype.value
+            if dt == xsd_string:
                 return Literal(t.value)
-            return Literal(t.value, datatype=URIRef(t.datatype.value), normalize=False)  # as written
+            return Literal(t.value, datatype=iri(dt), normalize=False)  # as written
         raise LoadError(f"{source}: {str(t)[:80]}: triple terms (RDF 1.2) are not supported")
 
     try:

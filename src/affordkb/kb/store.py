@@ -18,6 +18,7 @@ from pathlib import Path
 import pyoxigraph
 from oxrdflib import OxigraphStore
 from rdflib import BNode, Dataset, Graph, Literal, URIRef
+from rdflib.graph import _assertnode
 from rdflib.namespace import XSD
 from rdflib.plugin import register
 from rdflib.plugins.serializers.turtle import TurtleSerializer
@@ -196,13 +197,15 @@ class Store:
         """
         wanted = dict.fromkeys(tx.added)  # ordered, without repeats
         if tx.clear_first:
-            base, added, removed = None, list(wanted), set(graph)
+            base, added, removed, held = None, list(wanted), set(graph), None
         else:
             base = graph
-            added = [t for t in wanted if t not in graph]
-            removed = {t for t in tx.removed if t in graph and t not in wanted}
+            # What the graph holds at the subjects the change touches: one lookup per subject, not per triple.
+            held = DataView(graph, self.kb)
+            added = [t for t in wanted if t[2] not in held.base_triples(t[0]).get(t[1], ())]
+            removed = {t for t in tx.removed if t[2] in held.base_triples(t[0]).get(t[1], ()) and t not in wanted}
         if self.validator is not None:
-            view = DataView(base, self.kb, added, () if base is None else removed)
+            view = DataView(base, self.kb, added, () if base is None else removed, known=held)
             violations = self.validator.check(view, added, () if base is None else removed)
             if violations:
                 raise ValidationError(violations, source=source or tx.scene)
@@ -217,7 +220,8 @@ class Store:
         try:  # in memory: triple by triple, undone by hand if one fails
             for t in removed:
                 graph.remove(t)
-            self.dataset.addN((s, p, o, graph) for s, p, o in added)
+            # Straight to the memory store with the graph in hand: Dataset.addN looks the graph up per triple.
+            self.dataset.store.addN((s, p, o, graph) for s, p, o in added if _assertnode(s, p, o))
             self.dataset.graph(graph.identifier)
         except Exception:
             for t in added:

@@ -44,6 +44,14 @@ _BAD_IRI = re.compile(r'[\x00-\x20<>"{}|^`\\]')
 # Prolog's arithmetic raise in every rule that reads it (collision_risk/3, replan_needed/2 ...), not just once.
 _FLOATING = frozenset({XSD.double, XSD.float, XSD.decimal})
 _RANGE_OPS = {SH.minInclusive: ">=", SH.maxInclusive: "<=", SH.minExclusive: ">", SH.maxExclusive: "<"}
+# Terms of the hot paths, made once: each namespace attribute access builds a new URIRef (about 2 us).
+_TYPE = RDF.type
+_STRING = XSD.string
+_COVARIANCE6 = AKB.Covariance6
+_MIN_INCL, _MAX_INCL, _MIN_EXCL = SH.minInclusive, SH.maxInclusive, SH.minExclusive
+_KINDS = {SH.IRI: (URIRef,), SH.BlankNode: (BNode,), SH.Literal: (Literal,),
+          SH.BlankNodeOrIRI: (BNode, URIRef), SH.IRIOrLiteral: (URIRef, Literal),
+          SH.BlankNodeOrLiteral: (BNode, Literal)}
 _SUPPORTED = {
     RDF.type, RDFS.comment, RDFS.label, SH.targetClass, SH.targetSubjectsOf, SH.targetObjectsOf,
     SH.property, SH.path, SH.minCount, SH.maxCount, SH.datatype, SH["class"], SH.nodeKind, SH["in"],
@@ -84,7 +92,9 @@ class DataView:
     """The scene as it would be after a change (base + added - removed), together with the knowledge
     graphs. Validation reads only through these few lookups."""
 
-    def __init__(self, base: Graph | None, kb: Graph, added: Iterable[Triple] = (), removed: Iterable[Triple] = ()):
+    def __init__(self, base: Graph | None, kb: Graph, added: Iterable[Triple] = (), removed: Iterable[Triple] = (),
+                 known: DataView | None = None):
+        """known: a view of the same base without the change, whose lookups this one reuses."""
         self.base = base
         self.kb = kb
         self.removed = set(removed)
@@ -93,6 +103,13 @@ class DataView:
         self.by_o: dict[Node, set[Node]] = defaultdict(set)
         self._objects: dict[tuple[Node, Node], list[Node]] = {}  # a view lives for one check: memoise
         self._predicates: dict[Node, set[Node]] = {}
+        self._base_po: dict[Node, dict[Node, list[Node]]] = {}  # subject -> its base triples (one lookup each)
+        self._classes: dict[Node, frozenset[Node]] = {}  # node -> its classes (Validator.classes_of)
+        if known is not None and known.base is base:
+            for s, po in known._base_po.items():
+                kept = self._base_po[s] = defaultdict(list)
+                for p, os in po.items():
+                    kept[p] = [o for o in os if (s, p, o) not in self.removed] if self.removed else list(os)
         for s, p, o in added:
             self.by_s[s].append((p, o))
             self.by_po[(p, o)].append(s)
@@ -105,10 +122,23 @@ class DataView:
             found = self._objects[key] = self._lookup_objects(s, p)
         return found
 
+    def base_triples(self, s: Node) -> dict[Node, list[Node]]:
+        """The base's triples at subject s that the change keeps, by predicate: one store lookup per subject
+        (rdflib's per-pattern lookups were most of a small commit's validation)."""
+        found = self._base_po.get(s)
+        if found is None:
+            found = self._base_po[s] = defaultdict(list)
+            if self.base is not None:
+                removed = self.removed
+                for p, o in self.base.predicate_objects(s):
+                    if not removed or (s, p, o) not in removed:
+                        found[p].append(o)
+        return found
+
     def _lookup_objects(self, s: Node, p: Node) -> list[Node]:
         out = [o for p2, o in self.by_s.get(s, ()) if p2 == p]
         if self.base is not None:
-            out += [o for o in self.base.objects(s, p) if (s, p, o) not in self.removed]
+            out += self.base_triples(s).get(p, ())
         if s in self.kb_subjects:
             out += list(self.kb.objects(s, p))
         return list(dict.fromkeys(out))
@@ -118,7 +148,7 @@ class DataView:
         if out is None:
             out = {p for p, _o in self.by_s.get(s, ())}
             if self.base is not None:
-                out |= {p for p, o in self.base.predicate_objects(s) if (s, p, o) not in self.removed}
+                out |= {p for p, os in self.base_triples(s).items() if os}
             self._predicates[s] = out
         return out
 
@@ -206,7 +236,14 @@ class Validator:
         return out
 
     def is_instance(self, view: DataView, node: Node, cls: Node) -> bool:
-        return any(cls in self.supers(t) for t in view.objects(node, RDF.type))
+        return cls in self.classes_of(view, node)
+
+    def classes_of(self, view: DataView, node: Node) -> frozenset[Node]:
+        """Every class node is an instance of in the view (its types and the classes above them), once per view."""
+        found = view._classes.get(node)
+        if found is None:
+            found = view._classes[node] = frozenset().union(*(self.supers(t) for t in view.objects(node, _TYPE)))
+        return found
 
     # ------------------------------------------------------------------ checking a change
     def check(self, view: DataView, added: Iterable[Triple], removed: Iterable[Triple] = ()) -> list[Violation]:
@@ -219,11 +256,11 @@ class Validator:
             changed[s].add(p)
             if not isinstance(o, Literal):
                 changed[o].add(p)
-        for n in [n for n, ps in changed.items() if RDF.type in ps]:
+        for n in [n for n, ps in changed.items() if _TYPE in ps]:
             for r in view.referrers(n):
-                changed[r].add(RDF.type)
+                changed[r].add(_TYPE)
         for node, preds in changed.items():
-            rules = None if RDF.type in preds else [r for r, rel in self._relevant if rel & preds]
+            rules = None if _TYPE in preds else [r for r, rel in self._relevant if rel & preds]
             violations += self.check_node(view, node, rules)
         return violations
 
@@ -232,17 +269,22 @@ class Validator:
         that are not finite (on any property: shapes cover only some)."""
         out = []
         ns = str(AKB)
+        clean: set[str] = set()  # IRIs found clean already (an IRI recurs: subjects, predicates, classes)
         for s, p, o in triples:
             if isinstance(o, Literal) and o.datatype in _FLOATING and not _finite(o):
                 out.append(Violation(_n(s), _n(p), _n(o), f"is not a finite number: {shorten(str(o.datatype))} "
                                      "values must be finite (no INF, NaN, or a magnitude past 1.8e308)"))
             for t in (s, p, o):
-                if isinstance(t, URIRef) and _BAD_IRI.search(str(t)):
+                if not isinstance(t, URIRef) or (text := str(t)) in clean:
+                    continue
+                if not _BAD_IRI.search(text):
+                    clean.add(text)
+                else:
                     out.append(Violation(_n(s), _n(p), _n(o), f"the IRI <{t}> holds a space or a character "
                                          "an IRI may not (<>\"{}|^`\\ or a control character)"))
             if isinstance(p, URIRef) and str(p).startswith(ns) and p not in self.properties:
                 out.append(Violation(_n(s), _n(p), _n(o), "unknown property" + _suggest(p, self.properties)))
-            if p == RDF.type and isinstance(o, URIRef) and str(o).startswith(ns) and o not in self.classes:
+            if p == _TYPE and isinstance(o, URIRef) and str(o).startswith(ns) and o not in self.classes:
                 out.append(Violation(_n(s), "rdf:type", _n(o), "unknown category or class" + _suggest(o, self.classes)))
         return out
 
@@ -302,19 +344,22 @@ class Validator:
 
 def _datatype_problem(v: Node, dt: URIRef) -> str | None:
     """None when v is a well-formed literal of dt, else what is wrong with it."""
-    wrong = f"is not a well-formed {shorten(str(dt))}"
     if not isinstance(v, Literal):
-        return wrong
+        return _ill_formed(dt)
     # RDF 1.1: a plain literal is an xsd:string (the store keeps them plain, as Prolog does).
-    if v.datatype != dt and not (dt == XSD.string and v.datatype is None and not v.language):
-        return wrong
-    if dt == AKB.Covariance6:
+    if v.datatype != dt and not (dt == _STRING and v.datatype is None and not v.language):
+        return _ill_formed(dt)
+    if dt == _COVARIANCE6:
         why = _covariance6_problem(str(v))
-        return None if why is None else f"{wrong}: {why}"
+        return None if why is None else f"{_ill_formed(dt)}: {why}"
     pattern = _LEXICAL.get(dt)
     if pattern is not None:
-        return None if pattern.match(str(v)) else wrong
-    return wrong if getattr(v, "ill_typed", False) else None
+        return None if pattern.match(str(v)) else _ill_formed(dt)
+    return _ill_formed(dt) if getattr(v, "ill_typed", False) else None
+
+
+def _ill_formed(dt: URIRef) -> str:
+    return f"is not a well-formed {shorten(str(dt))}"
 
 
 def _covariance6_problem(lex: str) -> str | None:
@@ -356,10 +401,7 @@ def _finite(v: Literal) -> bool:
 
 
 def _has_kind(v: Node, kind: URIRef) -> bool:
-    kinds = {SH.IRI: (URIRef,), SH.BlankNode: (BNode,), SH.Literal: (Literal,),
-             SH.BlankNodeOrIRI: (BNode, URIRef), SH.IRIOrLiteral: (URIRef, Literal),
-             SH.BlankNodeOrLiteral: (BNode, Literal)}
-    return isinstance(v, kinds[kind])
+    return isinstance(v, _KINDS[kind])
 
 
 def _in_range(v: Node, kind: URIRef, limit: float) -> bool:
@@ -369,11 +411,11 @@ def _in_range(v: Node, kind: URIRef, limit: float) -> bool:
         x = float(v.toPython())
     except (TypeError, ValueError):
         return False
-    if kind == SH.minInclusive:
+    if kind == _MIN_INCL:
         return x >= limit
-    if kind == SH.maxInclusive:
+    if kind == _MAX_INCL:
         return x <= limit
-    if kind == SH.minExclusive:
+    if kind == _MIN_EXCL:
         return x > limit
     return x < limit
 
