@@ -98,7 +98,7 @@ class DataView:
         self.base = base
         self.kb = kb
         self.removed = set(removed)
-        self.by_s: dict[Node, list[tuple[Node, Node]]] = defaultdict(list)
+        self.by_s: dict[Node, dict[Node, list[Node]]] = defaultdict(dict)  # subject -> predicate -> objects added
         self.by_po: dict[tuple[Node, Node], list[Node]] = defaultdict(list)
         self.by_o: dict[Node, set[Node]] = defaultdict(set)
         self._objects: dict[tuple[Node, Node], list[Node]] = {}  # a view lives for one check: memoise
@@ -111,7 +111,12 @@ class DataView:
                 for p, os in po.items():
                     kept[p] = [o for o in os if (s, p, o) not in self.removed] if self.removed else list(os)
         for s, p, o in added:
-            self.by_s[s].append((p, o))
+            at = self.by_s[s]
+            os = at.get(p)
+            if os is None:
+                at[p] = [o]
+            else:
+                os.append(o)
             self.by_po[(p, o)].append(s)
             self.by_o[o].add(s)
 
@@ -136,7 +141,8 @@ class DataView:
         return found
 
     def _lookup_objects(self, s: Node, p: Node) -> list[Node]:
-        out = [o for p2, o in self.by_s.get(s, ()) if p2 == p]
+        at = self.by_s.get(s)
+        out = list(at.get(p, ())) if at else []
         if self.base is not None:
             out += self.base_triples(s).get(p, ())
         if s in self.kb_subjects:
@@ -146,7 +152,7 @@ class DataView:
     def predicates(self, s: Node) -> set[Node]:
         out = self._predicates.get(s)
         if out is None:
-            out = {p for p, _o in self.by_s.get(s, ())}
+            out = set(self.by_s.get(s, ()))
             if self.base is not None:
                 out |= {p for p, os in self.base_triples(s).items() if os}
             self._predicates[s] = out
@@ -310,7 +316,7 @@ class Validator:
                 return True
         if any(view.has_object_of(node, p) for p in rule.objects_of):
             return True
-        return any(self.is_instance(view, node, c) for c in rule.target_classes)
+        return bool(rule.target_classes) and not self.classes_of(view, node).isdisjoint(rule.target_classes)
 
     def _check_property(self, view: DataView, rule: NodeRule, pr: PropertyRule, node: Node) -> list[Violation]:
         values = view.objects(node, pr.path)
