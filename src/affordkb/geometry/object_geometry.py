@@ -151,6 +151,11 @@ class ObjectGeometry:
         normals, _, piece_of, parts = self._plane_table()
         return normals[index], parts[piece_of[index]]
 
+    def planes(self, indices: np.ndarray) -> tuple[np.ndarray, list[str]]:
+        """:meth:`plane` of many: (n, 3) outward normals and the part names."""
+        normals, _, piece_of, parts = self._plane_table()
+        return normals[indices], [parts[i] for i in piece_of[indices]]
+
     def spans(self, origins: np.ndarray, directions: np.ndarray) -> list[list[Span]]:
         """For each line origin + t * direction (t >= 0), the solid spans of the object along it, in order.
 

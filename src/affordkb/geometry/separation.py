@@ -152,23 +152,42 @@ def _overlaps(centres, gens, faces, p: Pieces, h, j) -> np.ndarray:
     zc = (c[:, None, :] @ nt)[:, 0]
     zr = np.abs(g @ nt).sum(axis=1)
     apart = ((zc - zr > p.dmax[j] + TOUCH) | (zc + zr < p.dmin[j] - TOUCH)).any(axis=1)
-    for k, (nv, ne) in enumerate(p.shapes):  # pieces of one shape together, without their padding
+    for k, (nv, _ne) in enumerate(p.shapes):  # pieces of one shape together, without their padding
         mine = p.shape[j] == k
         # The zonotope's face normals.
         live = np.flatnonzero(mine & ~apart)
         if len(live):
             apart[live] = _apart_on(c[live], g[live], p.verts[j[live], :nv], faces[h[live]])
-        # The cross products of a generator and an edge of the piece.
-        live = np.flatnonzero(mine & ~apart & p.few_edges[j])
+    # Not apart on any face axis: a corner of either inside the other is a hit (most hits are), and needs no more.
+    live = np.flatnonzero(~apart)
+    inside = np.zeros(len(h), dtype=bool)
+    if len(live):
+        inside[live] = _corner_inside(c[live], g[live], faces[h[live]], p, j[live])
+    # The cross products of a generator and an edge of the piece decide the rest; fcl does, for many edges.
+    for k, (nv, ne) in enumerate(p.shapes):
+        live = np.flatnonzero((p.shape[j] == k) & ~apart & ~inside & p.few_edges[j])
         if len(live):
             gl, e = g[live], p.edges[j[live], :ne]
             ax = np.cross(gl[:, :, None, :], e[:, None, :, :]).reshape(len(live), -1, 3)
             apart[live] = _apart_on(c[live], gl, p.verts[j[live], :nv], _unit(ax, gl))
-    hit = ~apart
-    # What the face axes could not separate from a piece with many edges: fcl decides.
-    for k in np.flatnonzero(hit & ~p.few_edges[j]):
-        hit[k] = _fcl_hits(c[k], g[k], p.fcl_object(int(j[k])))
-    return hit
+    for k in np.flatnonzero(~apart & ~inside & ~p.few_edges[j]):
+        apart[k] = not _fcl_hits(c[k], g[k], p.fcl_object(int(j[k])))
+    return ~apart
+
+
+# The zonotope's corners: its centre plus or minus each generator.
+_SIGNS = np.array([[a, b, c_, d] for a in (-1, 1) for b in (-1, 1) for c_ in (-1, 1) for d in (-1, 1)], float)
+
+
+def _corner_inside(c, g, faces, p: Pieces, j) -> np.ndarray:
+    """(M,) True where a corner of the zonotope lies in the piece, or a vertex of the piece in the zonotope
+    (its face normals bound it: |a.(x - c)| <= sum |g.a| on each): the two overlap."""
+    corners = c[:, None, :] + _SIGNS @ g  # (M, 16, 3)
+    in_piece = ((corners @ p.normals[j].transpose(0, 2, 1)) <= p.dmax[j][:, None, :] + TOUCH).all(axis=2).any(axis=1)
+    rel = p.verts[j] - c[:, None, :]
+    reach = np.abs(faces @ g.transpose(0, 2, 1)).sum(axis=2)  # (M, 6)
+    in_zono = (np.abs(rel @ faces.transpose(0, 2, 1)) <= reach[:, None, :] + TOUCH).all(axis=2).any(axis=1)
+    return in_piece | in_zono
 
 
 def _apart_on(c, g, v, axes) -> np.ndarray:

@@ -45,9 +45,10 @@ def _pairs(geom: ObjectGeometry, part: str | None, n: int, rng: np.random.Genera
     reach = 2.0 * float(np.linalg.norm(hi - lo)) + 0.01  # start every line outside the object
     dirs = -normals
     spans = geom.spans(pts + normals * reach, dirs)
-    out = []
-    for p, n_p, d, line in zip(pts, normals, dirs, spans):
-        first = next((k for k, s in enumerate(line) if s.t_out > reach), None)
+    # Each line's candidate second contacts (point index, width, exit plane), then the cone test on all at once.
+    k_of, widths, planes, part_of = [], [], [], []
+    for k, line in enumerate(spans):
+        first = next((i for i, s in enumerate(line) if s.t_out > reach), None)
         if first is None or abs(line[first].t_in - reach) > 1e-5:
             continue  # p is on a face inside the object (where two pieces overlap), not on its surface
         part_p = geom.plane(line[first].plane_in)[1]
@@ -59,15 +60,26 @@ def _pairs(geom: ObjectGeometry, part: str | None, n: int, rng: np.random.Genera
                 break
             if width < MIN_WIDTH:
                 continue
-            n_q, part_q = geom.plane(s.plane_out)
-            if part is not None and part_q != part:
-                continue
-            # Angles of the normals from the jaw line: p's is 0 by construction (the line runs along -n_p).
-            a_p = np.arccos(np.clip(-n_p @ d, -1.0, 1.0))
-            a_q = np.arccos(np.clip(n_q @ d, -1.0, 1.0))
-            if max(a_p, a_q) > cone:
-                continue
-            out.append((p, p + width * d, n_p, n_q, part_p, float(1.0 - max(a_p, a_q) / cone)))
+            k_of.append(k)
+            widths.append(width)
+            planes.append(s.plane_out)
+            part_of.append(part_p)
+    if not k_of:
+        return []
+    k_of, widths = np.array(k_of), np.array(widths)
+    n_q, part_q = geom.planes(np.array(planes))
+    d = dirs[k_of]
+    # Angles of the normals from the jaw line: p's is 0 by construction (the line runs along -n_p).
+    # (Row dot products summed as a @ b sums them: the same scores to the last bit, so ties stay ties.)
+    a_p = np.arccos(np.clip((-normals[k_of] * d).sum(axis=1), -1.0, 1.0))
+    a_q = np.arccos(np.clip((n_q * d).sum(axis=1), -1.0, 1.0))
+    worst = np.maximum(a_p, a_q)
+    out = []
+    for i in np.flatnonzero(worst <= cone):
+        if part is not None and part_q[i] != part:
+            continue
+        k = k_of[i]
+        out.append((pts[k], pts[k] + widths[i] * d[i], normals[k], n_q[i], part_of[i], float(1.0 - worst[i] / cone)))
     return out
 
 
