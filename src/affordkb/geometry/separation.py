@@ -46,8 +46,8 @@ class Pieces:
     dmin: np.ndarray    # (J, F) the smallest projection on each normal
     edges: np.ndarray   # (J, E, 3) edge directions (pieces with few of them)
     few_edges: np.ndarray  # (J,) True: the edge axes are tested here; False: by fcl
-    shape: np.ndarray   # (J,) index of the piece's (vertices, edges) counts: pairs are tested by shape, unpadded
-    shapes: list[tuple[int, int]]
+    shape: np.ndarray   # (J,) index of the piece's shape in shapes: pairs are tested by shape, unpadded
+    shapes: list[tuple[int, int, int]]  # (vertices, faces, edge directions) counts
     hulls: list[np.ndarray]
     _fcl: dict[int, fcl.CollisionObject] = field(default_factory=dict)
 
@@ -77,8 +77,8 @@ def pieces(vertex_sets: list[np.ndarray], owners: list[int]) -> Pieces:
         return Pieces(np.zeros(0, int), np.zeros((0, 3)), np.zeros((0, 3)), z3, z3, np.zeros((0, 1)),
                       np.zeros((0, 1)), z3, np.zeros(0, bool), np.zeros(0, int), [], [])
     few = np.array([len(e) <= MAX_EDGE_AXES for e in edges])
-    edges = [e if f else e[:1] for e, f in zip(edges, few)]
-    counts = [(len(h), len(e)) for h, e in zip(hulls, edges)]
+    edges = [e if f else e[:1] for e, f in zip(edges, few)]  # one kept: fcl finishes those (no polytope has one)
+    counts = [(len(h), len(n), len(e)) for h, n, e in zip(hulls, normals, edges)]
     shapes = sorted(set(counts))
     return Pieces(np.asarray(owners, dtype=int), np.array([h.min(axis=0) for h in hulls]),
                   np.array([h.max(axis=0) for h in hulls]), _pad(hulls), _pad(normals), _pad(dmax), _pad(dmin),
@@ -146,32 +146,38 @@ def _unit(axes: np.ndarray, g: np.ndarray) -> np.ndarray:
 
 
 def _overlaps(centres, gens, faces, p: Pieces, h, j) -> np.ndarray:
-    c, g = centres[h], gens[h]
+    hit = np.zeros(len(h), dtype=bool)
+    for k, (nv, nf, ne) in enumerate(p.shapes):  # pieces of one shape together, without their padding
+        mine = np.flatnonzero(p.shape[j] == k)
+        if len(mine):
+            hit[mine] = _shape_overlaps(centres[h[mine]], gens[h[mine]], faces[h[mine]], p, j[mine], nv, nf, ne)
+    return hit
+
+
+def _shape_overlaps(c, g, faces, p: Pieces, j, nv: int, nf: int, ne: int) -> np.ndarray:
+    """overlaps() of pairs whose pieces have nv vertices, nf faces and ne edge directions."""
+    v, n, dmax, dmin = p.verts[j, :nv], p.normals[j, :nf], p.dmax[j, :nf], p.dmin[j, :nf]
     # The piece's face normals: its extent on each is known.
-    nt = p.normals[j].transpose(0, 2, 1)
+    nt = n.transpose(0, 2, 1)
     zc = (c[:, None, :] @ nt)[:, 0]
     zr = np.abs(g @ nt).sum(axis=1)
-    apart = ((zc - zr > p.dmax[j] + TOUCH) | (zc + zr < p.dmin[j] - TOUCH)).any(axis=1)
-    for k, (nv, _ne) in enumerate(p.shapes):  # pieces of one shape together, without their padding
-        mine = p.shape[j] == k
-        # The zonotope's face normals.
-        live = np.flatnonzero(mine & ~apart)
-        if len(live):
-            apart[live] = _apart_on(c[live], g[live], p.verts[j[live], :nv], faces[h[live]])
+    apart = ((zc - zr > dmax + TOUCH) | (zc + zr < dmin - TOUCH)).any(axis=1)
+    # The zonotope's face normals.
+    live = np.flatnonzero(~apart)
+    apart[live] = _apart_on(c[live], g[live], v[live], faces[live])
     # Not apart on any face axis: a corner of either inside the other is a hit (most hits are), and needs no more.
     live = np.flatnonzero(~apart)
-    inside = np.zeros(len(h), dtype=bool)
-    if len(live):
-        inside[live] = _corner_inside(c[live], g[live], faces[h[live]], p, j[live])
+    inside = np.zeros(len(c), dtype=bool)
+    inside[live] = _corner_inside(c[live], g[live], faces[live], v[live], nt[live], dmax[live])
     # The cross products of a generator and an edge of the piece decide the rest; fcl does, for many edges.
-    for k, (nv, ne) in enumerate(p.shapes):
-        live = np.flatnonzero((p.shape[j] == k) & ~apart & ~inside & p.few_edges[j])
-        if len(live):
-            gl, e = g[live], p.edges[j[live], :ne]
-            ax = np.cross(gl[:, :, None, :], e[:, None, :, :]).reshape(len(live), -1, 3)
-            apart[live] = _apart_on(c[live], gl, p.verts[j[live], :nv], _unit(ax, gl))
-    for k in np.flatnonzero(~apart & ~inside & ~p.few_edges[j]):
-        apart[k] = not _fcl_hits(c[k], g[k], p.fcl_object(int(j[k])))
+    live = np.flatnonzero(~apart & ~inside)
+    if len(live) and p.few_edges[j[0]]:
+        gl = g[live]
+        ax = np.cross(gl[:, :, None, :], p.edges[j[live], None, :ne, :]).reshape(len(live), -1, 3)
+        apart[live] = _apart_on(c[live], gl, v[live], _unit(ax, gl))
+    elif len(live):
+        for k in live:
+            apart[k] = not _fcl_hits(c[k], g[k], p.fcl_object(int(j[k])))
     return ~apart
 
 
@@ -179,15 +185,15 @@ def _overlaps(centres, gens, faces, p: Pieces, h, j) -> np.ndarray:
 _SIGNS = np.array([[a, b, c_, d] for a in (-1, 1) for b in (-1, 1) for c_ in (-1, 1) for d in (-1, 1)], float)
 
 
-def _corner_inside(c, g, faces, p: Pieces, j) -> np.ndarray:
-    """(M,) True where a corner of the zonotope lies in the piece, or a vertex of the piece in the zonotope
-    (its face normals bound it: |a.(x - c)| <= sum |g.a| on each): the two overlap."""
+def _corner_inside(c, g, faces, v, nt, dmax) -> np.ndarray:
+    """(M,) True where a corner of the zonotope lies in the piece (vertices v, face normals nt as columns, offsets
+    dmax), or a vertex of the piece in the zonotope (its face normals bound it: |a.(x - c)| <= sum |g.a| on each):
+    the two overlap."""
     corners = c[:, None, :] + _SIGNS @ g  # (M, 16, 3)
-    in_piece = ((corners @ p.normals[j].transpose(0, 2, 1)) <= p.dmax[j][:, None, :] + TOUCH).all(axis=2).any(axis=1)
-    rel = p.verts[j] - c[:, None, :]
+    in_piece = ((corners @ nt) <= dmax[:, None, :] + TOUCH).all(axis=2).any(axis=1)
     reach = np.abs(faces @ g.transpose(0, 2, 1)).sum(axis=2)  # (M, 6)
-    in_zono = (np.abs(rel @ faces.transpose(0, 2, 1)) <= reach[:, None, :] + TOUCH).all(axis=2).any(axis=1)
-    return in_piece | in_zono
+    in_zono = (np.abs((v - c[:, None, :]) @ faces.transpose(0, 2, 1)) <= reach[:, None, :] + TOUCH).all(axis=2)
+    return in_piece | in_zono.any(axis=1)
 
 
 def _apart_on(c, g, v, axes) -> np.ndarray:
