@@ -192,3 +192,17 @@ def test_clutter_checks_agree_with_the_independent_check(clutter):
         neighbours |= set(c.collides_with) - {TABLE, target.name}
     assert any(c.collision_free for c in annotate(cands, chk, target))
     assert neighbours  # some grasps do run into the clutter
+
+
+@pytest.mark.slow
+def test_checked_together_or_one_by_one_the_answers_are_the_same(clutter):
+    """Batches (of BATCH candidates, and across batches) change nothing: each candidate's names are its own."""
+    from affordkb.grasp import collision
+
+    env, layout, geoms = clutter
+    target = geoms[layout.target]
+    chk = CollisionChecker.from_geometries(geoms, env.layout.table_top, preshape=False)
+    cands = sample_antipodal(target, seed=2)[: collision.BATCH + 40]
+    together = chk.hits_many(cands, target)
+    assert together == [chk.hits(c, target, steps=1) for c in cands]
+    assert any(any(h.values()) for h in together) and any(not any(h.values()) for h in together)
