@@ -120,22 +120,30 @@ def aabb(centres: np.ndarray, gens: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return centres - r, centres + r
 
 
-def overlaps(centres: np.ndarray, gens: np.ndarray, p: Pieces, h: np.ndarray, j: np.ndarray) -> np.ndarray:
+def overlaps(centres: np.ndarray, gens: np.ndarray, p: Pieces, h: np.ndarray, j: np.ndarray,
+             faces: np.ndarray | None = None) -> np.ndarray:
     """For pairs (zonotope h[k], piece j[k]): True where they overlap or touch. Exact: separating axes for every
-    pair, and fcl's GJK for what the face axes leave of pieces with many edges."""
+    pair, and fcl's GJK for what the face axes leave of pieces with many edges. ``faces``: zonotope_faces(gens),
+    when the caller has them already."""
     out = np.zeros(len(h), dtype=bool)
-    faces = _zonotope_faces(gens)
+    faces = zonotope_faces(gens) if faces is None else faces
     for s in range(0, len(h), CHUNK):
         out[s:s + CHUNK] = _overlaps(centres, gens, faces, p, h[s:s + CHUNK], j[s:s + CHUNK])
     return out
 
 
-def _zonotope_faces(gens: np.ndarray) -> np.ndarray:
+def zonotope_faces(gens: np.ndarray) -> np.ndarray:
     """(H, 6, 3) each zonotope's face normals, cross products of two of its generators (unit; zero where the
     two are parallel, as a box standing still has no sweep: an axis of zeros separates nothing)."""
-    g = gens
-    pairs = [(x, y) for x in range(g.shape[1]) for y in range(x + 1, g.shape[1])]
-    return _unit(np.stack([np.cross(g[:, x], g[:, y]) for x, y in pairs], axis=1), g)
+    x, y = zip(*[(a, b) for a in range(gens.shape[1]) for b in range(a + 1, gens.shape[1])])
+    return _unit(_cross(gens[:, list(x)], gens[:, list(y)]), gens)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products along the last axis (np.cross, without its axis shuffling: it is called per batch)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _unit(axes: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -173,7 +181,7 @@ def _shape_overlaps(c, g, faces, p: Pieces, j, nv: int, nf: int, ne: int) -> np.
     live = np.flatnonzero(~apart & ~inside)
     if len(live) and p.few_edges[j[0]]:
         gl = g[live]
-        ax = np.cross(gl[:, :, None, :], p.edges[j[live], None, :ne, :]).reshape(len(live), -1, 3)
+        ax = _cross(gl[:, :, None, :], p.edges[j[live], None, :ne, :]).reshape(len(live), -1, 3)
         apart[live] = _apart_on(c[live], gl, v[live], _unit(ax, gl))
     elif len(live):
         for k in live:

@@ -136,6 +136,7 @@ class CollisionChecker:
             for i, ph in zip(*np.nonzero(_grouped_min(low, cand, phase, len(cands)) < self.table_top)):
                 hit[i][PHASES[ph]].add(TABLE)
         lo, hi = separation.aabb(centres, gens)
+        faces = separation.zonotope_faces(gens)
         skip = self._names.index(target.name) if target.name in self._names else -1
         for pieces, rows, names in ((self._pieces, np.ones(len(centres), bool), self._names),
                                     (self._target_pieces(target), (phase != 2) & ~pad, [target.name])):
@@ -147,7 +148,7 @@ class CollisionChecker:
             if names is self._names and skip >= 0:
                 near[:, pieces.owner == skip] = False  # the target is checked as the target, below
             h, j = np.nonzero(near)
-            found = separation.overlaps(centres, gens, pieces, h, j)
+            found = separation.overlaps(centres, gens, pieces, h, j, faces)
             h, j = h[found], j[found]
             n_owners = int(pieces.owner.max()) + 1
             for key in np.unique((cand[h] * len(PHASES) + phase[h]) * n_owners + pieces.owner[j]).tolist():

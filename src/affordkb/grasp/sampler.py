@@ -121,7 +121,7 @@ def _palm_depth(geom: ObjectGeometry, mids: np.ndarray, rots: np.ndarray, widths
     verts = geom.vertices
     for s in range(0, len(mids), CHUNK):
         r, m = rots[s:s + CHUNK], mids[s:s + CHUNK]
-        rel = np.einsum("vk,ckj->cvj", verts, r) - np.einsum("ck,ckj->cj", m, r)[:, None, :]
+        rel = verts @ r - (m[:, None, :] @ r)  # (cands, corners, 3): in each grasp's frame
         inside = np.all(np.abs(rel[:, :, :2]) <= hand.palm_half_extent, axis=2)
         behind[s:s + CHUNK] = np.maximum(behind[s:s + CHUNK], np.where(inside, -rel[:, :, 2], -np.inf).max(axis=1))
     need = behind + hand.clearance / 2 - hand.palm_offset
