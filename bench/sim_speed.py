@@ -4,7 +4,9 @@ Run:  MUJOCO_GL=egl python bench/sim_speed.py [--steps 400] [--seed 0]
 
 The skills layer is timed on a pick-and-lift loop in a cluttered scene; the very same actions are
 then replayed through ``env.step`` from the same initial state, so the ratio is the cost our layer
-adds per control step (target: at most 20 %).
+adds per control step (target: within 10 %). The two alternate round by round and each round's ratio is taken
+on its own pair, so a machine whose speed drifts moves both halves of a pair alike: the median of the rounds'
+ratios is the figure, their spread how far to trust it.
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=400, help="control steps to time (20 Hz)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--frames", type=int, default=60, help="frames per render figure")
-    ap.add_argument("--rounds", type=int, default=3, help="alternating timing rounds (median reported)")
+    ap.add_argument("--rounds", type=int, default=7, help="alternating timing rounds (median and spread reported)")
     args = ap.parse_args(argv)
 
     layout = clutter_scene("Box", seed=args.seed)
@@ -83,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         env_times.append(time.perf_counter() - t0)
     n = len(actions)
     t_skills, t_env = float(np.median(skills_times)), float(np.median(env_times))
+    ratios = np.array(skills_times) / np.array(env_times) - 1.0
 
     model, data = env.sim.model._model, env.sim.data._data
     raw_steps = 5000
@@ -112,8 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     realtime = n / env.control_freq / t_skills
     print(f"skills layer      {skills_rate:8.1f} control steps/s  ({n} steps, {realtime:.1f}x real time)")
     print(f"robosuite env.step{env_rate:8.1f} control steps/s  (same actions replayed)")
-    print(f"overhead of skills layer: {(t_skills / t_env - 1) * 100:+.1f} %  (target <= +20 %; median of "
-          f"{args.rounds} alternating rounds)")
+    print(f"overhead of skills layer: {np.median(ratios) * 100:+.1f} %  (median of {args.rounds} alternating rounds' "
+          f"paired ratios, spread {ratios.min() * 100:+.1f} to {ratios.max() * 100:+.1f} %; target within +10 %)")
     raw = raw_steps / t_raw
     print(f"raw mujoco mj_step{raw:8.0f} physics steps/s  ({raw / substeps:.0f} control-step equivalents/s)")
     for (label, fast), fps in renders.items():

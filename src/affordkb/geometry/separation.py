@@ -93,18 +93,17 @@ def _faces(equations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _edge_directions(pts: np.ndarray, hull) -> np.ndarray:
     """Directions of the hull's true edges (between two facets that are not coplanar), one per parallel set."""
-    dirs = []
-    for i, simplex in enumerate(hull.simplices):
-        for k in range(3):
-            nb = hull.neighbors[i, k]
-            if nb < i or hull.equations[i, :3] @ hull.equations[nb, :3] > 1.0 - 1e-9:
-                continue  # seen from the other side, or a diagonal inside a flat face
-            a, b = (simplex[m] for m in range(3) if m != k)
-            d = pts[a] - pts[b]
-            dirs.append(d / np.linalg.norm(d))
-    if not dirs:
+    t = len(hull.simplices)
+    i, k = np.repeat(np.arange(t), 3), np.tile(np.arange(3), t)
+    nb = hull.neighbors.ravel()  # the facet across the edge opposite vertex k of facet i
+    normals = hull.equations[:, :3]
+    # Each edge once (from the facet with the lower index), and not a diagonal inside a flat face.
+    keep = (nb > i) & (np.einsum("ij,ij->i", normals[i], normals[nb]) <= 1.0 - 1e-9)
+    i, k = i[keep], k[keep]
+    d = pts[hull.simplices[i, (k + 1) % 3]] - pts[hull.simplices[i, (k + 2) % 3]]
+    if not len(d):
         return np.eye(3)
-    d = np.array(dirs)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
     d *= np.where(d[np.arange(len(d)), np.abs(d).argmax(axis=1)] < 0, -1.0, 1.0)[:, None]  # one sign per line
     return d[np.unique(np.round(d, 9), axis=0, return_index=True)[1]]
 
