@@ -186,7 +186,9 @@ class ObjectGeometry:
             t_in[:, k] = fi.max(axis=1)
             t_out[:, k] = bo.min(axis=1)
             hit[:, k] = (t_in[:, k] < t_out[:, k]) & ~miss[:, s:e].any(axis=1) & (t_out[:, k] > 0)
-        return [_merge(t_in[r], t_out[r], f_in[r], f_out[r], hit[r]) for r in range(len(o))]
+        # Plain Python floats per line: a line meets a handful of pieces, too few for numpy to pay.
+        rows = zip(t_in.tolist(), t_out.tolist(), f_in.tolist(), f_out.tolist(), hit.tolist())
+        return [_merge(*row) for row in rows]
 
     def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """For each line origin + t * direction, the smallest t >= 0 where it enters the object (inf: never)."""
@@ -219,17 +221,17 @@ class ObjectGeometry:
         return self._planes
 
 
-def _merge(t_in, t_out, f_in, f_out, hit) -> list[Span]:
-    idx = np.flatnonzero(hit)
-    idx = idx[np.argsort(t_in[idx], kind="stable")]
+def _merge(t_in: list, t_out: list, f_in: list, f_out: list, hit: list) -> list[Span]:
+    """One line's pieces' intervals (lists, one entry per piece) merged where they overlap or touch, in order."""
+    idx = sorted((k for k, h in enumerate(hit) if h), key=t_in.__getitem__)  # sorted() is stable
     out: list[Span] = []
     for k in idx:
         if out and t_in[k] <= out[-1].t_out + MERGE_TOL:
             last = out[-1]
             if t_out[k] > last.t_out:
-                out[-1] = Span(last.t_in, float(t_out[k]), last.plane_in, int(f_out[k]))
+                out[-1] = Span(last.t_in, t_out[k], last.plane_in, f_out[k])
             continue
-        out.append(Span(float(t_in[k]), float(t_out[k]), int(f_in[k]), int(f_out[k])))
+        out.append(Span(t_in[k], t_out[k], f_in[k], f_out[k]))
     return out
 
 
