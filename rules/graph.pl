@@ -32,6 +32,7 @@ IRI the store holds.
                 op(_, _, @)
               ]).
 :- use_module(library(solution_sequences), [distinct/2]).
+:- use_module(library(lists), [member/2]).
 
 :- rdf_register_prefix(akb, 'https://w3id.org/affordkb#').
 :- rdf_register_prefix(skos, 'http://www.w3.org/2004/02/skos/core#').
@@ -49,9 +50,10 @@ IRI the store holds.
 %
 %   Make Graph background knowledge, seen by every scene.
 register_kb_graph(G) :-
-    retractall(kb_name_index_built),
-    retractall(kb_name_index(_, _)),
-    (   kb_graph(G) -> true ; assertz(kb_graph(G)) ).
+    with_mutex(akb_kb_name_index,
+               ( retractall(kb_name_index_built),
+                 retractall(kb_name_index(_, _)),
+                 (   kb_graph(G) -> true ; assertz(kb_graph(G)) ) )).
 
 %!  scene_graph(?Scene, ?Graph) is det.
 %
@@ -173,13 +175,24 @@ kb_name(Key, IRI) :-
     (   kb_name_index_built -> true ; build_kb_name_index ),
     kb_name_index(Key, IRI).
 
+% Goals of several threads (the service's query readers) may ask at once, and a time limit may stop the one
+% building it: one thread at a time gathers the names (a knowledge graph registered meanwhile waits), then
+% asserts them whole, signals held off.
 build_kb_name_index :-
-    forall(( kb_graph(G), rdf(IRI, rdf:type, _, G), atom(IRI), \+ rdf_is_bnode(IRI),
-             distinct(Key, ( local_name(IRI, L), normalise(L, Key)
-                           ; ( rdf(IRI, rdfs:label, Label, G) ; rdf(IRI, skos:altLabel, Label, G) ),
-                             label_text(Label, Text), normalise(Text, Key) )) ),
-           assertz(kb_name_index(Key, IRI))),
-    assertz(kb_name_index_built).
+    with_mutex(akb_kb_name_index, build_kb_name_index_once).
+
+build_kb_name_index_once :-
+    kb_name_index_built, !.
+build_kb_name_index_once :-
+    findall(Key-IRI,
+            ( kb_graph(G), rdf(IRI, rdf:type, _, G), atom(IRI), \+ rdf_is_bnode(IRI),
+              distinct(Key, ( local_name(IRI, L), normalise(L, Key)
+                            ; ( rdf(IRI, rdfs:label, Label, G) ; rdf(IRI, skos:altLabel, Label, G) ),
+                              label_text(Label, Text), normalise(Text, Key) )) ),
+            Names),
+    sig_atomic(( retractall(kb_name_index(_, _)),
+                 forall(member(Key-IRI, Names), assertz(kb_name_index(Key, IRI))),
+                 assertz(kb_name_index_built) )).
 
 label_text(S@_, S) :- !.
 label_text(S^^_, S) :- !.

@@ -508,7 +508,7 @@ def cmd_serve(args) -> int:
     hosts = host_names(args.host, args.port, args.allowed_host or ())
     settings = Settings(store=args.store, token=args.token or os.environ.get("AFFORDKB_TOKEN"), allowed_hosts=hosts,
                         limits=Limits.load(max_body_bytes=args.max_body, engine_queue_max=args.engine_queue_max),
-                        store_url=store_url)
+                        store_url=store_url, query_threads=max(0, args.query_threads))
     if not args.allowed_host and args.host in ("0.0.0.0", "::"):
         print("affordkb serve: listening on every address, but answering only Host localhost, 127.0.0.1 and [::1]: "
               "give this machine's names with --allowed-host NAME", file=sys.stderr, flush=True)
@@ -523,7 +523,7 @@ def cmd_serve(args) -> int:
           f"{'bearer token required for writes and queries' if settings.token else 'no token'}", flush=True)
     if args.workers == 1:
         uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level=args.log_level,
-                    workers=1)  # one process: the one Prolog engine thread serves every call
+                    workers=1)  # one process: the one Prolog engine thread writes, its readers prove queries
         return 0
     # Several processes: uvicorn starts each from an import string, and each builds its own service (engine,
     # mirror) from the settings passed down in the environment.
@@ -736,6 +736,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "rebinding from a web page. Default: the --host address, localhost, 127.0.0.1 and [::1]")
     sp.add_argument("--engine-queue-max", type=int, metavar="N", help="sandboxed queries that may wait for the "
                     "Prolog engine; more get 503 with Retry-After (default: api/limits.json)")
+    sp.add_argument("--query-threads", type=int, default=2, metavar="N", help="threads with a SWI-Prolog engine "
+                    "each that prove the clients' sandboxed goals side by side, in each worker process (default 2; "
+                    "0: the one engine thread proves them, between the writes). Writes stay on the one engine thread")
     sp.add_argument("--log-level", default="warning", choices=["critical", "error", "warning", "info", "debug"],
                     help="uvicorn's log level (default warning)")
 

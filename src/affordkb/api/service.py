@@ -67,6 +67,7 @@ class Service:
         self.settings = settings
         self.limits = settings.limits
         self.engine = engine or shared_engine()
+        self.engine.start_readers(settings.query_threads)  # sandboxed goals side by side (the first count stays)
         self.shared = settings.store_url is not None
         if self.shared:
             self.store: Store = RemoteStore(settings.store_url, engine=self.engine)

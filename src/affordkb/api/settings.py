@@ -53,6 +53,8 @@ class Settings:
         allowed_hosts: the Host headers served (exact, lower case, with the port where a client sends one);
             any other gets 400, which stops a browser page that rebinds its DNS name to this machine.
             None serves every Host (an app made in-process, e.g. under a test client).
+        query_threads: reader threads (each with its own SWI-Prolog engine) that prove the clients' sandboxed goals
+            side by side; 0 leaves them to the one engine thread, between the writes (PrologEngine.start_readers).
     """
 
     store: str | None = None
@@ -60,6 +62,7 @@ class Settings:
     allowed_hosts: frozenset[str] | None = None
     limits: Limits = dataclasses.field(default_factory=Limits.load)
     store_url: str | None = None
+    query_threads: int = 2
 
     def to_json(self) -> str:
         """The settings as JSON, for the worker processes of `affordkb serve --workers N` (from_json reads it)."""

@@ -1,4 +1,11 @@
-"""The one Prolog engine thread. Every Prolog call in affordkb goes through it, fed by a queue."""
+"""The Prolog engine thread: every Prolog call in affordkb goes through it, fed by a queue; and, when asked for
+(start_readers), a few reader threads that prove sandboxed goals only, side by side.
+
+Writes (the mirror's transactions, plan facts, consults) and trusted goals stay on the one engine thread, in the
+order they were submitted. Sandboxed goals cannot write (the allow-list refuses every predicate that does), so
+they may run on reader threads of their own, each with its SWI-Prolog engine: rdf_db's transactions are isolated,
+so a reader sees a write whole or not at all, and every write acknowledged before a goal was submitted.
+"""
 
 from __future__ import annotations
 
@@ -52,6 +59,8 @@ class PrologEngine:
 
     def __init__(self, load_kb: bool = True) -> None:
         self._jobs: queue.Queue[tuple[Callable[[], Any], Future] | None] = queue.Queue()
+        self._reads: queue.SimpleQueue[tuple[Callable[[], Any], Future] | None] | None = None  # start_readers()
+        self._readers: list[threading.Thread] = []
         self._admit = threading.Lock()  # a bounded submit counts the waiting jobs and queues its own as one step
         self._ready: Future = Future()
         self._closed = False
@@ -70,8 +79,11 @@ class PrologEngine:
             self._ready.set_exception(e)
             return
         self._ready.set_result(True)
+        self._run_jobs(self._jobs)
+
+    def _run_jobs(self, jobs: queue.Queue | queue.SimpleQueue) -> None:
         while True:
-            job = self._jobs.get()
+            job = jobs.get()
             if job is None:
                 self._c._lib.PL_thread_destroy_engine()
                 return
@@ -82,6 +94,14 @@ class PrologEngine:
                 fut.set_result(fn())
             except BaseException as e:  # noqa: BLE001 - handed to the caller
                 fut.set_exception(e)
+
+    def _serve_reads(self, ready: Future) -> None:
+        if self._c.PL_thread_self() == -1 and self._c.PL_thread_attach_engine(None) == -1:
+            ready.set_exception(KBError("cannot attach a SWI-Prolog engine to a reader thread"))
+            return
+        ready.set_result(True)
+        assert self._reads is not None
+        self._run_jobs(self._reads)
 
     def _setup(self, load_kb: bool) -> None:
         # Imported here so that SWI-Prolog is initialised on this thread.
@@ -148,6 +168,31 @@ class PrologEngine:
         return s.value.decode("utf-8") if c.PL_get_chars(term, byref(s), flags) else "<unprintable>"
 
     # ------------------------------------------------------------------ the callers' side
+    def start_readers(self, n: int) -> None:
+        """Prove sandboxed goals (submit_query(sandboxed=True)) on n threads of their own from now on, each with its
+        own SWI-Prolog engine, so that goals from clients run side by side on several cores (ctypes lets go of
+        Python's GIL while Prolog works). Idempotent past the first call: the readers started stay.
+
+        Only sandboxed goals go there: they read (the allow-list refuses every write), while whatever changes
+        the database or the rules stays on the engine thread, in order.
+        """
+        if n <= 0 or self._readers:
+            return
+        if self._closed:
+            raise KBError("the Prolog engine is closed")
+        self._reads = queue.SimpleQueue()
+        for k in range(n):
+            ready: Future = Future()
+            t = threading.Thread(target=self._serve_reads, args=(ready,), name=f"prolog-reader-{k}", daemon=True)
+            t.start()
+            ready.result()
+            self._readers.append(t)
+
+    @property
+    def readers(self) -> int:
+        """How many reader threads prove sandboxed goals (0: the engine thread does)."""
+        return len(self._readers)
+
     def submit(self, fn: Callable[[], Any], queue_max: int | None = None) -> Future:
         """Queue fn for the engine thread; a Future of its result.
 
@@ -156,17 +201,20 @@ class PrologEngine:
                 clients cannot make every caller wait behind it. None (internal callers: the store's writes
                 through the mirror) is never refused.
         """
+        return self._submit(self._jobs, fn, queue_max)
+
+    def _submit(self, jobs: queue.Queue | queue.SimpleQueue, fn: Callable[[], Any], queue_max: int | None) -> Future:
         if self._closed:
             raise KBError("the Prolog engine is closed")
         fut: Future = Future()
         if queue_max is None:
-            self._jobs.put((fn, fut))
+            jobs.put((fn, fut))
             return fut
         with self._admit:
-            waiting = self._jobs.qsize()
+            waiting = jobs.qsize()
             if waiting >= queue_max:
                 raise EngineBusy(waiting, queue_max)
-            self._jobs.put((fn, fut))
+            jobs.put((fn, fut))
         return fut
 
     def call_json(self, name: str, *args: str) -> dict[str, Any]:
@@ -222,13 +270,16 @@ class PrologEngine:
         queue_max: int | None = None,
     ) -> Future:
         """query() without waiting: a Future of the reply text, for answers(). An asyncio caller awaits it with
-        asyncio.wrap_future() and so holds no thread while Prolog works. queue_max: as for submit()."""
+        asyncio.wrap_future() and so holds no thread while Prolog works. queue_max: as for submit(), counted on the
+        readers' queue when a sandboxed goal goes there (start_readers)."""
         from affordkb.kb.namespace import scene_graph_iri
 
         graph = str(scene_graph_iri(scene)) if scene else ""
         args = [goal, graph, str(int(limit)), repr(float(time_limit)), str(int(inference_limit))]
         if sandboxed:
             name, args = "py_safe_query", [*args, str(int(text_limit)), str(int(stack_limit))]
+            if self._reads is not None:  # it cannot write: a reader proves it
+                return self._submit(self._reads, lambda: self._call_text("akb_bridge", name, args), queue_max)
         else:
             name = "py_query"
         return self.submit(lambda: self._call_text("akb_bridge", name, args), queue_max)
@@ -257,15 +308,21 @@ class PrologEngine:
         return Answers(names, rows, reply["more"])
 
     def close(self) -> None:
-        """Stop the engine thread (idempotent)."""
+        """Stop the engine thread and the readers (idempotent)."""
         self._closed = True
+        for t in self._readers:
+            if t.is_alive():
+                self._reads.put(None)
+        for t in self._readers:
+            t.join(timeout=5)
         if self._thread.is_alive():
             self._jobs.put(None)
             self._thread.join(timeout=5)
-        while not self._jobs.empty():  # jobs that came in as it closed: tell their callers
-            job = self._jobs.get_nowait()
-            if job is not None and not job[1].done():
-                job[1].set_exception(KBError("the Prolog engine is closed"))
+        for jobs in (self._jobs, self._reads):
+            while jobs is not None and not jobs.empty():  # jobs that came in as it closed: tell their callers
+                job = jobs.get_nowait()
+                if job is not None and not job[1].done():
+                    job[1].set_exception(KBError("the Prolog engine is closed"))
 
 
 _shared: PrologEngine | None = None
