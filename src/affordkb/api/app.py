@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import os
 from contextlib import asynccontextmanager
+from functools import partial
 
 from fastapi import FastAPI, Request
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from affordkb import __version__
 from affordkb.api import docs, problems
@@ -13,6 +15,7 @@ from affordkb.api.body_limit import BodyLimit
 from affordkb.api.hosts import HostAllowList
 from affordkb.api.kb_problems import kb_problem
 from affordkb.api.models import BuiltinIn, SceneGraphIn
+from affordkb.api.query_path import QueryShortPath
 from affordkb.api.routers import frames, health, plans, queries, risk, scenes
 from affordkb.api.service import Service
 from affordkb.api.settings import Settings
@@ -37,8 +40,8 @@ def create_app(settings: Settings | None = None, engine: PrologEngine | None = N
         yield
         service.close()
 
-    app = FastAPI(title="affordkb", version=__version__, description=DESCRIPTION, lifespan=lifespan,
-                  docs_url=None, redoc_url=None)  # docs.install serves them from local files
+    app = App(title="affordkb", version=__version__, description=DESCRIPTION, lifespan=lifespan,
+              docs_url=None, redoc_url=None)  # docs.install serves them from local files
     app.state.service = service
     problems.install(app)
     docs.install(app)
@@ -58,7 +61,22 @@ def create_app(settings: Settings | None = None, engine: PrologEngine | None = N
     if settings.allowed_hosts is not None:  # added last: the outermost check, before a body is read
         app.add_middleware(HostAllowList, allowed=settings.allowed_hosts)
     app.openapi = lambda: _openapi(app)
+    app.short_path = QueryShortPath(partial(FastAPI.__call__, app), service)
     return app
+
+
+class App(FastAPI):
+    """FastAPI, with the plain requests of POST /scenes/{id}/query answered before its middleware stack
+    (api.query_path): the service's hot path. Every other request, and every request that is not plainly good,
+    goes through the stack as before."""
+
+    short_path: ASGIApp | None = None
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if self.short_path is None:
+            await super().__call__(scope, receive, send)
+        else:
+            await self.short_path(scope, receive, send)
 
 
 def create_app_from_environment() -> FastAPI:

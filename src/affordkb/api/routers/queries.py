@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+from typing import Any
 
 from fastapi import APIRouter, Depends
 from fastapi.responses import JSONResponse
@@ -13,6 +14,7 @@ from affordkb.api.deps import SceneDep, ServiceDep
 from affordkb.api.kb_problems import kb_problem
 from affordkb.api.models import QueryIn, QueryOut
 from affordkb.api.problems import Problem, problem_responses
+from affordkb.api.service import Service
 from affordkb.kb.errors import EngineBusy, KBError, QueryError
 
 router = APIRouter(prefix="/scenes", tags=["queries"])
@@ -27,6 +29,24 @@ router = APIRouter(prefix="/scenes", tags=["queries"])
              response_model=QueryOut, responses=problem_responses(400, 401, 403, 404, 413, 422, 503, 504),
              dependencies=[Depends(require_token)])
 async def query(body: QueryIn, s: ServiceDep, scene: SceneDep) -> JSONResponse:
+    return answer_response(await answer(s, scene, body))
+
+
+def answer_response(answers: dict[str, Any]) -> JSONResponse:
+    """The response of answer()'s answers: already the shape of QueryOut, so not validated again."""
+    try:
+        return JSONResponse(answers)
+    except RecursionError:  # the JSON encoder, on an answer nested past Python's limit
+        raise too_deep() from None
+
+
+def too_deep() -> Problem:
+    return kb_problem(QueryError("resource_error", "an answer is nested too deeply to be sent as JSON"), "goal")
+
+
+async def answer(s: Service, scene: str, body: QueryIn) -> dict[str, Any]:
+    """The answers (QueryOut's shape) of a sandboxed goal in a scene the server holds; Problem for the client's
+    errors. The route above and the fast path (api.query_path) both answer through it."""
     lim = s.limits
     if len(body.goal) > lim.max_goal_chars:
         raise Problem(413, "goal-too-long", "Goal too long",
@@ -34,7 +54,7 @@ async def query(body: QueryIn, s: ServiceDep, scene: SceneDep) -> JSONResponse:
     limit = min(body.limit or lim.query_answers_default, lim.query_answers_max)
     timeout_ms = min(body.timeout_ms or lim.query_timeout_ms_default, lim.query_timeout_ms_max)
     goal = body.goal.strip().removesuffix(".")
-    # Awaited on the event loop: no worker thread waits while the engine thread proves the goal. The queue bound
+    # Awaited on the event loop: no worker thread waits while the engine proves the goal. The queue bound
     # answers a burst of slow goals with 503 at once, instead of making every later client (and the store's
     # writes, which are never refused) wait behind it.
     try:
@@ -61,10 +81,8 @@ async def query(body: QueryIn, s: ServiceDep, scene: SceneDep) -> JSONResponse:
         raise kb_problem(QueryError("unreadable_answer", f"the engine could not send the answers: {e}"),
                          "goal") from None
     try:
-        answers = s.engine.answers(reply)  # an answer Python cannot read (too many digits, too deep) is 4xx too
-        return JSONResponse(answers_json(answers))  # already the shape of QueryOut: skip validating it again
+        return answers_json(s.engine.answers(reply))  # an answer Python cannot read (too many digits, too deep): 4xx
     except QueryError as e:
         raise kb_problem(e, "goal") from None
-    except RecursionError:  # answers_json or the JSON encoder, on an answer nested past Python's limit
-        raise kb_problem(QueryError("resource_error", "an answer is nested too deeply to be sent as JSON"),
-                         "goal") from None
+    except RecursionError:  # answers_json, on an answer nested past Python's limit
+        raise too_deep() from None
