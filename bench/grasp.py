@@ -96,7 +96,7 @@ def plans(p: Pipeline, mode: str, n: int) -> None:
         all_checked = planner.candidates(target, checker)
         full = planner.plan(p.scene, "pouring", target, checker, "full", candidates=all_checked, explain=False)
         every.append((time.perf_counter() - t0) * 1e3)
-        picks.append((seed, plan.best, full.best, plan.candidates - plan.rejected.get("unchecked", 0)
+        picks.append((seed, plan.best, full.best, plan.candidates - plan.unchecked
                       - sum(v for k, v in plan.rejected.items() if k in ("not_functional_part", "forbidden_part"))))
     med, base = statistics.median(lazy), statistics.median(every)
     share = {k: statistics.median(v) / med for k, v in stages.items()}

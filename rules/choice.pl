@@ -233,10 +233,12 @@ ranked(Plan, Method, Task, Ids) :-
 
 :- meta_predicate best_first(+, +, -, 0, -).
 
+% Best score first; among equal scores (the approaches of one contact pair tie), the lower id first, so that the
+% order is the candidates' own and not the order in which set_free/4 re-asserted them.
 best_first(Plan, Method, Id, Goal, Ids) :-
     method(Method, Criteria),
     memberchk(score(Kind), Criteria),
-    findall(S-Id, ( Goal, score(Plan, Id, Kind, S) ), Pairs),
+    findall(k(S, Neg)-Id, ( Goal, score(Plan, Id, Kind, S), Neg is -Id ), Pairs),
     sort(1, @>=, Pairs, Sorted),
     pairs_values(Sorted, Ids).
 

@@ -161,3 +161,20 @@ test(set_free_takes_booleans, [error(type_error(boolean, maybe))]) :-
     set_free(p3, 1, maybe, true).
 
 :- end_rdf_tests(choice_lazy).
+
+ties(Plan) :-
+    rdf_global_term(
+        [ candidate(1, akb:mug0, akb:mug0_handle, s(0.80, 0.60), free(unchecked, unchecked)),
+          candidate(2, akb:mug0, akb:mug0_handle, s(0.80, 0.60), free(true, true)),
+          approach(1, v(-1, 0, 0)), approach(2, v(-1, 0, 0)),
+          part_outward(akb:mug0_handle, v(1, 0, 0))
+        ], Facts),
+    add_candidates(Plan, Facts).
+
+:- begin_rdf_tests(choice_ties, t_choice, [setup(ties(p4)), cleanup(drop_plan(p4))]).
+
+test(equal_scores_rank_by_id_whatever_was_checked_last, Ids == [1, 2]) :-
+    set_free(p4, 1, true, true),
+    in_scene(t_choice, ranked(p4, full, pouring, Ids)).
+
+:- end_rdf_tests(choice_ties).

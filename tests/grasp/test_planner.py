@@ -84,7 +84,7 @@ def test_the_planner_checks_further_until_the_rules_accept_a_grasp(pipelines):
     assert len(vetoed) == 2 and plan.ranked and {c.part for c in plan.ranked} == {"handle"}
     assert not {c.id for c in plan.ranked} & set(vetoed)
     assert all(plan.reasons[i] == "flagged(in the way)" for i in vetoed)
-    checked = plan.candidates - plan.rejected.get("unchecked", 0) - plan.rejected.get("not_functional_part", 0)
+    checked = plan.candidates - plan.unchecked - plan.rejected.get("not_functional_part", 0)
     assert checked > 2
 
 
@@ -100,7 +100,23 @@ def test_the_best_grasps_are_those_of_checking_every_candidate(pipelines, scene,
                            explain=False)
     k = p.planner.settings.accepted
     assert lazy.ranked and [c.id for c in lazy.ranked[:k]] == [c.id for c in every.ranked[:k]]
-    assert lazy.rejected.get("unchecked", 0) > 0 or len(every.ranked) <= k  # it did skip checks
+    assert lazy.unchecked > 0 or len(every.ranked) <= k  # it did skip checks
+    assert "unchecked" not in lazy.rejected  # not turned down: never needed
+
+
+@pytest.mark.parametrize("first, then", [("geometry", "com"), ("full", "geometry"), ("com", "full")])
+def test_candidates_another_method_checked_first_change_no_choice(pipelines, first, then):
+    """Shared candidates, some checked by another method's plan in its own order: the second plan checks on until
+    no unchecked candidate could rank among its best, which are then those of checking every candidate."""
+    p = pipelines("bottle")
+    _plan, target, checker = p.plan("pick_and_place", "bottle0", "full")
+    shared = p.planner.sample(target)
+    p.planner.plan("bottle", "pick_and_place", target, checker, first, candidates=shared, explain=False)
+    lazy = p.planner.plan("bottle", "pick_and_place", target, checker, then, candidates=shared, explain=False)
+    every = p.planner.plan("bottle", "pick_and_place", target, checker, then,
+                           candidates=p.planner.candidates(target, checker), explain=False)
+    k = p.planner.settings.accepted
+    assert lazy.ranked and [c.id for c in lazy.ranked[:k]] == [c.id for c in every.ranked[:k]]
 
 
 def test_plan_settings_that_would_check_nothing_are_refused():

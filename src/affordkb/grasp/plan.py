@@ -21,6 +21,8 @@ class GraspPlan:
     Attributes:
         ranked: the acceptable candidates, best first by the method's score.
         rejected: how many candidates each reason turned down (`collides(path)`, `forbidden_part(...)`).
+        unchecked: how many the rules would take but whose collisions were never checked: they ranked below the
+            best acceptable ones, so no check could have changed the plan (their reason is `unchecked`).
         grasp_parts / forbidden_parts: what the knowledge base says of the object for the task.
         explanation: the proof (text) of why the first candidate was chosen.
     """
@@ -32,6 +34,7 @@ class GraspPlan:
     ranked: list[GraspCandidate]
     candidates: int
     rejected: dict[str, int] = field(default_factory=dict)
+    unchecked: int = 0
     grasp_parts: list[str] = field(default_factory=list)
     forbidden_parts: list[str] = field(default_factory=list)
     explanation: str = ""
@@ -64,7 +67,8 @@ class GraspPlan:
     def to_dict(self, top: int = 10) -> dict:
         return {
             "scene": self.scene, "task": self.task, "object": self.object, "method": self.method,
-            "candidates": self.candidates, "rejected": self.rejected, "grasp_parts": self.grasp_parts,
+            "candidates": self.candidates, "rejected": self.rejected, "unchecked": self.unchecked,
+            "grasp_parts": self.grasp_parts,
             "forbidden_parts": self.forbidden_parts, "explanation": self.explanation, "timings_ms": self.timings,
             "ranked": [candidate_dict(c, "acceptable") for c in self.ranked[:top]],
         }
@@ -77,6 +81,8 @@ class GraspPlan:
                          f"forbidden {', '.join(self.forbidden_parts) or '-'}")
         if self.rejected:
             lines.append("  rejected: " + ", ".join(f"{n} {why}" for why, n in Counter(self.rejected).most_common()))
+        if self.unchecked:
+            lines.append(f"  not checked (ranked below those): {self.unchecked}")
         lines.append(f"  {'rank':>4} {'id':>5} {'part':14} {'s_geom':>7} {'s_stable':>8} {'com d':>7} {'width':>6}")
         for i, c in enumerate(self.ranked[:top], 1):
             lines.append(f"  {i:4d} {c.id:5d} {c.part:14} {c.s_geom:7.3f} {c.s_stable or 0:8.3f} "

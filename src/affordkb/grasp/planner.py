@@ -119,10 +119,9 @@ class GraspPlanner:
                 self._tell(plan_id, [], self._judge([c for c in offered if c.static_free], veto, flagged))
             prospects = self._ids("prospects", plan_id, method, task, scene)
             ids = self._ids("ranked", plan_id, method, task, scene)
-            todo = [by_id[i] for i in prospects if by_id[i].static_free is None]
             size = self.settings.first_checks
-            while len(ids) < self.settings.accepted and todo:
-                batch, todo = todo[:size], todo[size:]
+            while todo := self._to_check(prospects, ids, by_id):
+                batch = todo[:size]
                 size *= 2  # a plan that accepts few of those it checks is ranked a few times, not once per few
                 t2 = time.perf_counter()
                 self.check(batch, target, obstacles)
@@ -154,9 +153,10 @@ class GraspPlanner:
         for r in reasons.values():
             key = r if r.startswith("collides") else r.split("(")[0]  # collides(path), forbidden_part, flagged
             counts[key] = counts.get(key, 0) + 1
+        unchecked = counts.pop("unchecked", 0)  # not turned down: never needed (GraspPlan.unchecked)
         ranked = [by_id[i] for i in ids]
         return GraspPlan(scene=scene, task=task, object=target.name, method=method, ranked=ranked,
-                         candidates=len(candidates), rejected=counts, grasp_parts=grasp_parts,
+                         candidates=len(candidates), rejected=counts, unchecked=unchecked, grasp_parts=grasp_parts,
                          forbidden_parts=forbidden, explanation=explanation, timings=t, reasons=reasons)
 
     def _bridge(self, name: str, *args: str) -> dict:
@@ -176,6 +176,15 @@ class GraspPlanner:
             if rows:
                 out[part] = show(rows[0]["Why"])
         return out
+
+    def _to_check(self, prospects: list[int], ids: list[int], by_id: dict[int, GraspCandidate]) -> list[GraspCandidate]:
+        """The unchecked prospects that could still rank among the first `accepted`: all of them while fewer are
+        acceptable, else those ranked above the last of those (ranked/4 orders as prospects/4 does, so the acceptable
+        are a subsequence of the prospects). None left: the first `accepted` are those of checking every candidate,
+        whichever checks other plans did on shared candidates before."""
+        k = self.settings.accepted
+        ahead = prospects if len(ids) < k else prospects[:prospects.index(ids[k - 1])]
+        return [by_id[i] for i in ahead if by_id[i].static_free is None]
 
     def _ids(self, name: str, plan_id: str, method: str, task: str, scene: str) -> list[int]:
         """choice.pl's prospects/4 or ranked/4: candidate ids, best first."""

@@ -48,7 +48,8 @@ query_module(akb_query).
 %
 %   PI (Module:Name/Arity) is a read-only entry point of the rules that a sandboxed goal may call.
 %   Not listed: akb_graph:register_kb_graph/1, akb_choice:add_candidates/2, set_free/4,
-%   withdraw/2 and drop_plan/1 (writes).
+%   withdraw/2 and drop_plan/1 (writes), and part_rejected/6 (it caches a verdict for any plan name, so a
+%   client could fill the cache with names or reach into a live plan's).
 entry_point(akb_graph:triple/3).
 entry_point(akb_graph:in_scene/2).
 entry_point(akb_graph:scene_graph/2).
@@ -85,7 +86,6 @@ entry_point(akb_choice:part_outward/3).
 entry_point(akb_choice:admissible/4).
 entry_point(akb_choice:acceptable/4).
 entry_point(akb_choice:rejected/5).
-entry_point(akb_choice:part_rejected/6).
 entry_point(akb_choice:prospects/4).
 entry_point(akb_choice:ranked/4).
 entry_point(akb_choice:chosen_grasp/4).

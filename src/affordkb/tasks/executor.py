@@ -196,7 +196,7 @@ def _move(pipe, p: Placement, task_name: str, method: Method, log: TrialLog, pre
     t = time.perf_counter()
     plan, _, _ = pipe.plan(task_name, p.obj, method.planner)
     log.phase["plan"] += time.perf_counter() - t
-    why = Counter(plan.reasons.values()).most_common(3)
+    why = Counter(r for r in plan.reasons.values() if r != "unchecked").most_common(3)
     log.lines.append(f"{p.obj}: {method.planner} plan for {task_name}: {len(plan.ranked)} acceptable grasps"
                      + (f", best on the {plan.ranked[0].part}" if plan.ranked else "")
                      + (" (rejected: " + ", ".join(f"{n} {w}" for w, n in why) + ")" if why else ""))
