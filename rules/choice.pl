@@ -238,8 +238,9 @@ ranked(Plan, Method, Task, Ids) :-
 best_first(Plan, Method, Id, Goal, Ids) :-
     method(Method, Criteria),
     memberchk(score(Kind), Criteria),
-    findall(k(S, Neg)-Id, ( Goal, score(Plan, Id, Kind, S), Neg is -Id ), Pairs),
-    sort(1, @>=, Pairs, Sorted),
+    findall(S-Id, ( Goal, score(Plan, Id, Kind, S) ), Pairs),
+    sort(2, @=<, Pairs, ById),
+    sort(1, @>=, ById, Sorted),             % stable: equal scores stay in id order
     pairs_values(Sorted, Ids).
 
 score(Plan, Id, geom, S) :- candidate(Plan, Id, _, _, s(S, _), _).
