@@ -57,17 +57,25 @@ def start_server(port: int, log: Path, *args: str) -> subprocess.Popen:
     env.setdefault("MUJOCO_GL", "egl")
     proc = subprocess.Popen([sys.executable, "-m", "affordkb.cli", "serve", "--port", str(port), *args], cwd=ROOT,
                             env=env, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+    wait_health(proc, port, log, "affordkb serve")
+    return proc
+
+
+def wait_health(proc: subprocess.Popen, port: int, log: Path, what: str) -> None:
+    """Until GET /health on the port answers 200 (2 minutes at most); a server that exits or never answers stops
+    the bench with its log."""
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise SystemExit(f"affordkb serve exited:\n{log.read_text()}")
+            raise SystemExit(f"{what} exited:\n{log.read_text()}")
         try:
-            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).status_code == 200:
-                return proc
+            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
+                return
         except httpx.TransportError:
-            time.sleep(0.2)
+            pass
+        time.sleep(0.2)
     proc.kill()
-    raise SystemExit(f"affordkb serve did not start:\n{log.read_text()}")
+    raise SystemExit(f"{what} did not start:\n{log.read_text()}")
 
 
 def pct(xs: list[float], q: float) -> float:

@@ -31,16 +31,16 @@ import argparse
 import os
 import re
 import shutil
-import socket
 import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import httpx
 import psutil
+
+from http_service import free_port, wait_health  # bench/, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 ANCHOR = ROOT / "bench" / "anchors" / "swi_http_anchor.pl"
@@ -54,27 +54,6 @@ EDGE = "https://w3id.org/affordkb#risk_bottle0_mug0"  # examples/kitchen.ttl's e
 RISK = "https://w3id.org/affordkb#riskScore"
 DOUBLE = "http://www.w3.org/2001/XMLSchema#double"
 SCORES = [f"0.{20 + k}e0" for k in range(10)]  # the values the writes cycle through
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_health(proc: subprocess.Popen, port: int, log: Path, what: str) -> None:
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"{what} exited:\n{log.read_text()}")
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.2)
-    proc.kill()
-    raise SystemExit(f"{what} did not start:\n{log.read_text()}")
 
 
 class Server:
