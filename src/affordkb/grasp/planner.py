@@ -64,10 +64,6 @@ class PlanSettings:
                 raise ValueError(f"PlanSettings.{name} must be at least 1, got {getattr(self, name)!r}")
 
 
-def by_id_part(candidates: list[GraspCandidate], cid: int) -> str:
-    return next(c.part for c in candidates if c.id == cid)
-
-
 class GraspPlanner:
     def __init__(self, engine: PrologEngine, settings: PlanSettings | None = None) -> None:
         self.engine = engine
@@ -245,11 +241,11 @@ class GraspPlanner:
         rows = [_CANDIDATE % (c.id, index[c.part], float(c.s_geom), float(c.s_stable or 0.0), _bool(c.static_free),
                               _bool(c.collision_free), *c.pose[:3, 2].tolist()) for c in candidates]
         out = [f"o({index[o['part']]},{','.join(repr(float(x)) for x in o['vector'])})"
-               for o in self.outward(target, parts)]
+               for o in self.outward(target)]
         names = ",".join(_atom(self.part_iri(target.name, p)) for p in parts)
         return f"plan({_atom(str(AKB[target.name]))},[{names}],[{','.join(rows)}],[{','.join(out)}])"
 
-    def outward(self, target: ObjectGeometry, parts: list[str] | None = None) -> list[dict]:
+    def outward(self, target: ObjectGeometry) -> list[dict]:
         """For each part, the horizontal direction from the rest of the object to it (a handle's outward axis)."""
         out = []
         centres = {p: np.asarray(m.vertices).mean(axis=0) for p, m in target.parts.items()}
